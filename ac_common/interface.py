@@ -1,0 +1,56 @@
+"""The stack's public interface: topic names, message types, joint names (no ROS import)."""
+
+from __future__ import annotations
+
+from typing import Dict, Iterable, List, Sequence, Tuple
+
+JOINT_NAMES: Tuple[str, str] = ('main_boom_joint', 'aux_boom_joint')
+
+CLOCK_TOPIC = '/clock'
+JOINT_STATES_TOPIC = '/joint_states'
+REFERENCE_TOPIC = '/ac/reference'
+EFFORT_COMMAND_TOPIC = '/ac/effort_command'
+CONTROLLER_STATE_TOPIC = '/ac/controller_state'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+
+# Every topic of the stack with its ROS type name, in the order data flows.
+STACK_TOPICS: Dict[str, str] = {
+    CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
+    JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    REFERENCE_TOPIC: 'trajectory_msgs/msg/JointTrajectory',
+    EFFORT_COMMAND_TOPIC: 'sensor_msgs/msg/JointState',
+    CONTROLLER_STATE_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+    DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+# Name of the DiagnosticStatus carrying the per-step controller state.
+CONTROLLER_STATE_STATUS = 'ac_controller/state'
+
+
+class JointNameError(ValueError):
+    """A message's joint names do not cover exactly the crane's joints."""
+
+
+def joint_indices(names: Sequence[str], expected: Sequence[str] = JOINT_NAMES) -> List[int]:
+    """Index of each expected joint in `names` (messages are matched by name, never order).
+
+    Raises JointNameError when a joint is missing, unknown or repeated.
+    """
+    index: Dict[str, int] = {}
+    for i, name in enumerate(names):
+        if name in index:
+            raise JointNameError(f'joint name {name!r} appears twice')
+        index[name] = i
+    missing = [n for n in expected if n not in index]
+    unknown = [n for n in names if n not in expected]
+    if missing or unknown:
+        raise JointNameError(f'joint names {list(names)!r}: missing {missing!r}, unknown {unknown!r}')
+    return [index[n] for n in expected]
+
+
+def pick(values: Sequence[float], indices: Iterable[int], field: str) -> Tuple[float, ...]:
+    """values reordered by `indices`; ValueError when the array is too short."""
+    idx = list(indices)
+    if len(values) != len(idx):
+        raise ValueError(f'{field} has {len(values)} values for {len(idx)} joints')
+    return tuple(float(values[i]) for i in idx)

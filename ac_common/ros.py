@@ -1,0 +1,152 @@
+"""rclpy plumbing shared by the nodes: QoS, parameter declaration, the Jazzy main()."""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable, Dict, Iterable, List, Optional
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+from rclpy.parameter import Parameter
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ac_common.parameter_spec import ParameterSpec, ParameterValueError, check_value
+
+# The lockstep loop: nothing may be lost (reliable), and a peer that matches late must
+# still receive the state the loop waits on (transient local keeps the last samples for
+# late joiners).  Depth bounds what an out-of-loop subscriber such as a recorder may lag.
+LOOP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+# /diagnostics follows the ROS convention (diagnostic_updater): reliable, volatile.
+DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+
+
+class StartupError(Exception):
+    """A node cannot start; the message names the parameter (or resource) and the rule."""
+
+
+def _range(low: float, high: float) -> List[FloatingPointRange]:
+    if math.isinf(low) and math.isinf(high):
+        return []
+    low = -sys.float_info.max if math.isinf(low) else low
+    high = sys.float_info.max if math.isinf(high) else high
+    return [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+
+
+def descriptor_for(spec: ParameterSpec) -> ParameterDescriptor:
+    """A ParameterDescriptor with the spec's type, description, range and read_only flag."""
+    d = spec.default
+    description = spec.description
+    if isinstance(d, bool):
+        ptype = ParameterType.PARAMETER_BOOL
+    elif isinstance(d, str):
+        ptype = ParameterType.PARAMETER_STRING
+        if spec.choices:
+            description = f'{description} (one of: {", ".join(spec.choices)})'
+    elif isinstance(d, tuple):
+        ptype = ParameterType.PARAMETER_DOUBLE_ARRAY
+        # rclpy checks ranges of scalars only; check_value checks length and elements.
+        description = f'{description} ({len(d)} values, each in [{spec.low:g}, {spec.high:g}])'
+    elif isinstance(d, int):
+        return ParameterDescriptor(
+            name=spec.name, type=ParameterType.PARAMETER_INTEGER, description=description,
+            read_only=spec.read_only,
+            integer_range=[IntegerRange(from_value=int(max(spec.low, -2**63)),
+                                        to_value=int(min(spec.high, 2**63 - 1)), step=1)])
+    else:
+        return ParameterDescriptor(
+            name=spec.name, type=ParameterType.PARAMETER_DOUBLE, description=description,
+            read_only=spec.read_only, floating_point_range=_range(spec.low, spec.high))
+    return ParameterDescriptor(name=spec.name, type=ptype, description=description,
+                               read_only=spec.read_only)
+
+
+def _ros_default(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [float(v) for v in value]
+    if isinstance(value, float):
+        return float(value)
+    return value
+
+
+def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> Dict[str, Any]:
+    """Declare every spec on `node` and return the checked values by name.
+
+    Raises StartupError naming the parameter and the rule it breaks.
+    """
+    values: Dict[str, Any] = {}
+    for spec in specs:
+        try:
+            param = node.declare_parameter(spec.name, _ros_default(spec.default), descriptor_for(spec))
+            values[spec.name] = check_value(spec, _python_value(param.value))
+        except ParameterValueError as exc:
+            raise StartupError(str(exc)) from None
+        except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
+                TypeError) as exc:
+            raise StartupError(f'parameter {spec.name!r}: {exc}') from None
+    return values
+
+
+def _python_value(value: Any) -> Any:
+    # double arrays arrive as array.array or numpy arrays
+    if hasattr(value, 'tolist') and not isinstance(value, (str, bytes)):
+        return tuple(value.tolist())
+    if isinstance(value, list):
+        return tuple(value)
+    return value
+
+
+def parameter_changes(params: Iterable[Parameter]) -> Dict[str, Any]:
+    """{name: python value} for a set-parameters callback."""
+    return {p.name: _python_value(p.value) for p in params}
+
+
+def stamp_to_ns(stamp) -> int:
+    """builtin_interfaces/Time → integer nanoseconds (exact)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns: int, stamp) -> None:
+    """Write integer nanoseconds into a builtin_interfaces/Time."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+def run_node(node_factory: Callable[[], Node], args=None,
+             done: Optional[Callable[[Node], bool]] = None) -> int:
+    """The Jazzy main(): init, build, spin until shutdown (or `done(node)`), clean up.
+
+    A StartupError (invalid parameter) is logged and gives exit code 2.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = node_factory()
+        except StartupError as exc:
+            rclpy.logging.get_logger('ac_adcbc').fatal(f'cannot start: {exc}')
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not (done is not None and done(node)):
+            executor.spin_once(timeout_sec=0.1)
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            finish = getattr(node, 'finish', None)
+            if finish is not None:
+                finish()
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,247 @@
+"""The ADCBC control law (paper Eqs. 10–34), no ROS import.
+
+From the time, the measured joint state, the reference and the adaptive gain α̃ it
+returns the effort u (Eq. 30), dα̃/dt (Eq. 34) and every inner quantity, so a node can
+publish them and a test can check them.
+
+Units are SI (radians) throughout: the paper's gains (κ = 0.1, k1 = 0.1, k2 = 1) give
+absurd inputs when the law is run in degrees.  Defaults for the values the paper does not
+give (ξ, φ, Q, α̃(0)) are the ones EQUATIONS.md §5 reports as reproducing the paper's
+figures: ξ = 5 keeps the error inside the bound (ξ ≤ 1 leaves it near 40 s), φ = 0.01
+avoids chattering in τ3, Q = I, α̃(0) = 0.1 each.
+
+Structure, shared with the baseline controllers: a *transform* maps the tracking error to
+the coordinates the servo constraint ẋ + ξx = 0 acts on (the diffeomorphism of Eq. 10 for
+ADCBC, the identity for ACBC); `constraint_based_effort` then builds τ1, τ2, τ3 on the
+nominal model in those coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+from ac_controller.performance_bound import PerformanceBound
+from ac_sim.crane_model import (CraneParameters, NANOSECONDS_PER_SECOND, NOMINAL_PARAMETERS, mass_matrix,
+                                stamp_seconds)
+from ac_trajectory.cycloid import ReferenceSample
+
+Vector2 = Tuple[float, float]
+Vector3 = Tuple[float, float, float]
+
+# |e/ϑ| is clamped to this below 1 so artanh stays finite when a disturbance pushes the
+# error onto the bound (the law then reports inside_bound = False).
+BOUND_RATIO_LIMIT = 1.0 - 1e-9
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Gains of the constraint-based law and the adaptive law (Eqs. 16–34)."""
+
+    servo_gain: Vector2 = (5.0, 5.0)  # ξ
+    kappa: float = 0.1  # κ (Sec. 5.2)
+    adaptation_gain: float = 0.1  # k1 (Sec. 5.2)
+    adaptation_decay: float = 1.0  # k2 (Sec. 5.2)
+    phi: float = 0.01  # φ, the threshold of η (Eq. 33)
+    weight_matrix: Tuple[float, float, float, float] = (1.0, 0.0, 0.0, 1.0)  # Q, row-major
+    initial_adaptive_gain: Vector3 = (0.1, 0.1, 0.1)  # α̃(t0)
+
+    def validate(self) -> None:
+        def positive(name: str, value: float) -> None:
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be a positive finite number, got {value!r}')
+        for i, xi in enumerate(self.servo_gain):
+            positive(f'servo_gain[{i}] (ξ)', xi)
+        positive('kappa (κ)', self.kappa)
+        positive('adaptation_gain (k1)', self.adaptation_gain)
+        positive('adaptation_decay (k2)', self.adaptation_decay)
+        positive('phi (φ)', self.phi)
+        for i, a in enumerate(self.initial_adaptive_gain):
+            positive(f'initial_adaptive_gain[{i}] (α̃(t0))', a)
+        q11, q12, q21, q22 = self.weight_matrix
+        if not all(math.isfinite(v) for v in self.weight_matrix):
+            raise ValueError(f'weight_matrix (Q) must be finite, got {self.weight_matrix!r}')
+        # Q > 0 in the paper's sense: its symmetric part is positive definite.
+        sym = 0.5 * (q12 + q21)
+        if not (q11 > 0.0 and q11 * q22 - sym * sym > 0.0):
+            raise ValueError(f'weight_matrix (Q) must be positive definite, got {self.weight_matrix!r}')
+
+    def weight_inverse(self) -> Tuple[float, float, float, float]:
+        q11, q12, q21, q22 = self.weight_matrix
+        det = q11 * q22 - q12 * q21
+        return (q22 / det, -q12 / det, -q21 / det, q11 / det)
+
+
+@dataclass(frozen=True, slots=True)
+class Transformed:
+    """The tracking error in servo-constraint coordinates.
+
+    x, ẋ: transformed error and its rate; scale: d with Θ = M·diag(d) (Eq. 15);
+    accel: a with X ẋ + Ψ = M a + C q̇ + G, i.e. q̈ = diag(d) ẍ + a.
+    """
+
+    x: Vector2
+    dx: Vector2
+    scale: Vector2
+    accel: Vector2
+    error: Vector2
+    bound: Vector2
+    inside_bound: bool
+
+
+def diffeomorphism(t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
+                   bound: PerformanceBound) -> Transformed:
+    """Eqs. 10–13: x = artanh(e/ϑ), ẋ = (ė − ϑ̇e/ϑ)/(ϑs), s = 1 − tanh²x.
+
+    tanh x = e/ϑ exactly, so no tanh is evaluated.  q̈ = ϑ s ẍ + a with
+    a = ϑ̈T + P̈ + (2ϑ̇ẋ − 2ϑẋ²T)s (Eq. 13 rearranged).
+    """
+    (v1, v2), (dv1, dv2), (ddv1, ddv2) = bound.evaluate(t)
+    (p1, p2), (dp1, dp2), (ddp1, ddp2) = ref.position, ref.velocity, ref.acceleration
+    e1, e2 = q[0] - p1, q[1] - p2
+    r1, r2 = e1 / v1, e2 / v2
+    inside = abs(r1) < 1.0 and abs(r2) < 1.0
+    if not inside:
+        r1 = max(-BOUND_RATIO_LIMIT, min(BOUND_RATIO_LIMIT, r1))
+        r2 = max(-BOUND_RATIO_LIMIT, min(BOUND_RATIO_LIMIT, r2))
+    s1, s2 = 1.0 - r1 * r1, 1.0 - r2 * r2
+    d1, d2 = v1 * s1, v2 * s2
+    dx1 = (dq[0] - dp1 - dv1 * r1) / d1
+    dx2 = (dq[1] - dp2 - dv2 * r2) / d2
+    a1 = ddv1 * r1 + ddp1 + (2.0 * dv1 * dx1 - 2.0 * v1 * dx1 * dx1 * r1) * s1
+    a2 = ddv2 * r2 + ddp2 + (2.0 * dv2 * dx2 - 2.0 * v2 * dx2 * dx2 * r2) * s2
+    return Transformed((math.atanh(r1), math.atanh(r2)), (dx1, dx2), (d1, d2), (a1, a2),
+                       (e1, e2), (v1, v2), inside)
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """Everything one evaluation of the law produces (SI units)."""
+
+    effort: Vector2  # u (Eq. 30) [N·m]
+    alpha_rate: Vector3  # dα̃/dt (Eq. 34)
+    transformed: Transformed
+    epsilon: Vector2  # ε (Eq. 22)
+    uncertainty_bound: float  # Z (Eq. 28)
+    eta: float  # η (Eq. 33)
+    tau1: Vector2
+    tau2: Vector2
+    tau3: Vector2
+
+    @property
+    def margin(self) -> float:
+        """1 − max_i |e_i|/ϑ_i: 1 on the reference, 0 on the bound, < 0 outside."""
+        tr = self.transformed
+        return 1.0 - max(abs(tr.error[0]) / tr.bound[0], abs(tr.error[1]) / tr.bound[1])
+
+
+def constraint_based_effort(tr: Transformed, q: Vector2, dq: Vector2, alpha: Vector3,
+                            model: CraneParameters, gains: ControllerGains,
+                            q_inverse: Tuple[float, float, float, float],
+                            robust: bool = True) -> ControlOutput:
+    """τ1 (Eq. 21), τ2 (Eq. 23), τ3 (Eqs. 28–33) and dα̃/dt (Eq. 34) on the nominal model.
+
+    With robust=False, τ3 and the adaptation are left out (plain CBC).
+    """
+    m11, m12, m21, m22 = mass_matrix(model, q[1])
+    d1, d2 = tr.scale
+    # Θᴺ = Mᴺ diag(d)  (Eq. 15)
+    t11, t12, t21, t22 = m11 * d1, m12 * d2, m21 * d1, m22 * d2
+    x1, x2 = tr.x
+    dx1, dx2 = tr.dx
+    xi1, xi2 = gains.servo_gain
+    b1, b2 = -xi1 * dx1, -xi2 * dx2  # Eq. 18
+
+    # Mᴺ a + Cᴺ q̇ + Gᴺ = Xᴺ ẋ + Ψᴺ, written out (Appendix A) to stay in plain floats.
+    a1, a2 = tr.accel
+    m, m2, big_l, small_l, g = (model.container_mass, model.aux_boom_mass,
+                                model.main_boom_length, model.aux_boom_length, model.gravity)
+    ks2 = small_l * big_l * (2.0 * m + m2) * math.sin(q[1])
+    grav_aux = -0.5 * g * small_l * (2.0 * m + m2) * math.cos(q[0] + q[1])
+    grav_main = g * big_l * math.cos(q[0]) * (m + 0.5 * model.main_boom_mass + m2) + grav_aux
+    h1 = m11 * a1 + m12 * a2 + ks2 * dq[1] * (dq[0] + 0.5 * dq[1]) + grav_main
+    h2 = m21 * a1 + m22 * a2 - 0.5 * ks2 * dq[0] * dq[0] + grav_aux
+
+    tau1 = (t11 * b1 + t12 * b2 + h1, t21 * b1 + t22 * b2 + h2)  # Eq. 21
+    eps1, eps2 = dx1 + xi1 * x1, dx2 + xi2 * x2  # Eq. 22
+    qi11, qi12, qi21, qi22 = q_inverse
+    # Θᴺ Q⁻¹, shared by τ2 and τ3
+    w11 = t11 * qi11 + t12 * qi21
+    w12 = t11 * qi12 + t12 * qi22
+    w21 = t21 * qi11 + t22 * qi21
+    w22 = t21 * qi12 + t22 * qi22
+    kappa = gains.kappa
+    tau2 = (-kappa * (w11 * eps1 + w12 * eps2), -kappa * (w21 * eps1 + w22 * eps2))  # Eq. 23
+
+    if not robust:
+        return ControlOutput((tau1[0] + tau2[0], tau1[1] + tau2[1]), (0.0, 0.0, 0.0), tr,
+                             (eps1, eps2), 0.0, 0.0, tau1, tau2, (0.0, 0.0))
+
+    zt1 = (math.hypot(dx1, dx2) + 1.0) ** 2  # Z̃ (Eq. 28)
+    zt2 = (math.hypot(x1, x2) + 1.0) ** 2
+    z = alpha[0] * zt1 + alpha[1] * zt2 + alpha[2]
+    gamma1, gamma2 = eps1 * z, eps2 * z  # Eq. 32
+    gamma_norm = math.hypot(gamma1, gamma2)
+    eta = 1.0 / gamma_norm if gamma_norm > gains.phi else 1.0 / gains.phi  # Eq. 33
+    c = eta * z
+    tau3 = (-c * (w11 * gamma1 + w12 * gamma2), -c * (w21 * gamma1 + w22 * gamma2))  # Eq. 31
+
+    eps_norm = math.hypot(eps1, eps2)
+    k1, k2 = gains.adaptation_gain, gains.adaptation_decay
+    alpha_rate = (k1 * zt1 * eps_norm - k2 * alpha[0],  # Eq. 34
+                  k1 * zt2 * eps_norm - k2 * alpha[1],
+                  k1 * eps_norm - k2 * alpha[2])
+    effort = (tau1[0] + tau2[0] + tau3[0], tau1[1] + tau2[1] + tau3[1])  # Eq. 30
+    return ControlOutput(effort, alpha_rate, tr, (eps1, eps2), z, eta, tau1, tau2, tau3)
+
+
+class AdcbcLaw:
+    """u = τ1 + τ2 + τ3 on the diffeomorphism-transformed error (Eqs. 10–34)."""
+
+    def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
+                 bound: PerformanceBound = PerformanceBound(),
+                 gains: ControllerGains = ControllerGains()):
+        model.validate()
+        bound.validate()
+        gains.validate()
+        self.model = model
+        self.bound = bound
+        self.gains = gains
+        self._q_inverse = gains.weight_inverse()
+
+    def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
+                 alpha: Vector3) -> ControlOutput:
+        tr = diffeomorphism(t, q, dq, ref, self.bound)
+        return constraint_based_effort(tr, q, dq, alpha, self.model, self.gains, self._q_inverse)
+
+
+class AdaptiveController:
+    """A control law plus its adaptive state α̃, advanced by forward Euler between stamps.
+
+    α̃_{k+1} = α̃_k + (t_{k+1} − t_k)·dα̃/dt|_k (the fixed discretisation of Eq. 34).  The
+    offline loop and the `ac_controller` node both drive this class, so they agree.
+    """
+
+    def __init__(self, law):
+        self.law = law
+        self.alpha: Vector3 = tuple(law.gains.initial_adaptive_gain)
+        self._last_stamp_ns = None
+        self._last_rate: Vector3 = (0.0, 0.0, 0.0)
+
+    @property
+    def last_stamp_ns(self):
+        return self._last_stamp_ns
+
+    def update(self, stamp_ns: int, q: Vector2, dq: Vector2, ref: ReferenceSample) -> ControlOutput:
+        """The law at stamp_ns; stamps must increase (ValueError otherwise)."""
+        if self._last_stamp_ns is not None:
+            if stamp_ns <= self._last_stamp_ns:
+                raise ValueError(f'stamp {stamp_ns} ns is not after the last one ({self._last_stamp_ns} ns)')
+            dt = (stamp_ns - self._last_stamp_ns) / NANOSECONDS_PER_SECOND
+            a, r = self.alpha, self._last_rate
+            self.alpha = (a[0] + dt * r[0], a[1] + dt * r[1], a[2] + dt * r[2])
+        out = self.law(stamp_seconds(stamp_ns), q, dq, ref, self.alpha)
+        self._last_stamp_ns = stamp_ns
+        self._last_rate = out.alpha_rate
+        return out

@@ -1,0 +1,44 @@
+"""Prescribed performance bound ϑ(t) (paper Eq. 8), no ROS import.
+
+    ϑi(t) = (ϑi0 − ϑi∞) e^(−λi t) + ϑi∞
+
+The DDCP (Eq. 9) asks −ϑi(t) < qi(t) − Pi(t) < ϑi(t) for all t.  The paper calls the
+decay rate λi "hi"; it does not give a value.  λ = 0.1 s⁻¹ makes the bound reach
+ϑ∞ + 0.25 % of the span by the end of the 60 s move, and matters little for the result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+
+@dataclass(frozen=True)
+class PerformanceBound:
+    """Per-joint shrinking bound; angles in radians, rates in s⁻¹."""
+
+    initial: Tuple[float, float] = (math.radians(10.0), math.radians(8.0))  # ϑ0
+    final: Tuple[float, float] = (math.radians(2.0), math.radians(1.0))  # ϑ∞
+    decay_rate: Tuple[float, float] = (0.1, 0.1)  # λ
+
+    def validate(self) -> None:
+        for i in range(2):
+            final, initial, rate = self.final[i], self.initial[i], self.decay_rate[i]
+            if not (math.isfinite(final) and final > 0.0):
+                raise ValueError(f'bound final value ϑ∞[{i}] must be > 0, got {final!r}')
+            if not (math.isfinite(initial) and initial >= final):
+                raise ValueError(f'bound initial value ϑ0[{i}] must be ≥ ϑ∞[{i}] = {final!r}, got {initial!r}')
+            if not (math.isfinite(rate) and rate >= 0.0):
+                raise ValueError(f'bound decay rate λ[{i}] must be ≥ 0, got {rate!r}')
+
+    def evaluate(self, t: float) -> Tuple[Tuple[float, float], Tuple[float, float], Tuple[float, float]]:
+        """(ϑ, ϑ̇, ϑ̈) at time t, each a pair over the joints."""
+        out_v, out_d, out_dd = [], [], []
+        for i in range(2):
+            rate = self.decay_rate[i]
+            excess = (self.initial[i] - self.final[i]) * math.exp(-rate * t)
+            out_v.append(excess + self.final[i])
+            out_d.append(-rate * excess)
+            out_dd.append(rate * rate * excess)
+        return (out_v[0], out_v[1]), (out_d[0], out_d[1]), (out_dd[0], out_dd[1])

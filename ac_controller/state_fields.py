@@ -1,0 +1,49 @@
+"""The per-step controller state as key/value text (no ROS import).
+
+The controller publishes these pairs as diagnostic_msgs/KeyValue on
+/ac/controller_state; analysis reads them back.  Values are `repr(float)`, which
+round-trips exactly, so a bag holds the law's numbers losslessly.  Index 1 is the main
+boom joint, 2 the auxiliary boom joint; α̃ has three components (Eq. 28).
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Iterable, List, Tuple
+
+from ac_controller.adcbc import ControlOutput
+
+STATE_KEYS: Tuple[str, ...] = (
+    'alpha_1', 'alpha_2', 'alpha_3',  # α̃ used at this step
+    'x_1', 'x_2', 'dx_1', 'dx_2',  # transformed error and rate (Eqs. 10, 12)
+    'epsilon_1', 'epsilon_2',  # ε (Eq. 22)
+    'e_1', 'e_2',  # q − P [rad]
+    'bound_1', 'bound_2',  # ϑ [rad]
+    'margin',  # 1 − max |e_i|/ϑ_i
+    'tau1_1', 'tau1_2', 'tau2_1', 'tau2_2', 'tau3_1', 'tau3_2',  # Eqs. 21, 23, 31
+    'Z', 'eta',  # Eqs. 28, 33
+    'u_1', 'u_2',  # Eq. 30 [N·m]
+    'inside_bound',  # 1.0 while every |e_i| < ϑ_i, else 0.0
+)
+
+
+def state_values(out: ControlOutput, alpha) -> List[Tuple[str, str]]:
+    """(key, repr(value)) pairs in STATE_KEYS order."""
+    tr = out.transformed
+    values = (
+        alpha[0], alpha[1], alpha[2],
+        tr.x[0], tr.x[1], tr.dx[0], tr.dx[1],
+        out.epsilon[0], out.epsilon[1],
+        tr.error[0], tr.error[1],
+        tr.bound[0], tr.bound[1],
+        out.margin,
+        out.tau1[0], out.tau1[1], out.tau2[0], out.tau2[1], out.tau3[0], out.tau3[1],
+        out.uncertainty_bound, out.eta,
+        out.effort[0], out.effort[1],
+        1.0 if tr.inside_bound else 0.0,
+    )
+    return [(k, repr(float(v))) for k, v in zip(STATE_KEYS, values)]
+
+
+def parse_state_values(pairs: Iterable[Tuple[str, str]]) -> Dict[str, float]:
+    """{key: float} from (key, text) pairs; unknown keys are kept, bad numbers raise ValueError."""
+    return {k: float(v) for k, v in pairs}

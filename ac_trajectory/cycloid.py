@@ -1,0 +1,57 @@
+"""Cycloid luffing trajectory (paper Eqs. 2–6), no ROS import.
+
+The main boom moves from q01 to qd1 in td seconds on a cycloid; the auxiliary boom
+keeps the container upright, P2 = ρ − P1.  After td the reference rests at the target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """P, Ṗ, P̈ for both joints at one time [rad, rad/s, rad/s²]."""
+
+    position: Tuple[float, float]
+    velocity: Tuple[float, float]
+    acceleration: Tuple[float, float]
+
+
+@dataclass(frozen=True)
+class CycloidTrajectory:
+    """Desired luffing move; defaults are the Sec. 5 task (5° → 75° in 60 s, ρ = 120°)."""
+
+    start: float = math.radians(5.0)  # q01 [rad]
+    target: float = math.radians(75.0)  # qd1 [rad]
+    duration: float = 60.0  # td [s]
+    rho: float = math.radians(120.0)  # ρ [rad], nominal
+
+    def validate(self) -> None:
+        for name in ('start', 'target', 'rho'):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f'{name} must be finite, got {getattr(self, name)!r}')
+        if not (math.isfinite(self.duration) and self.duration > 0.0):
+            raise ValueError(f'duration must be a positive finite number of seconds, got {self.duration!r}')
+
+    def sample(self, t: float) -> ReferenceSample:
+        """P(t), Ṗ(t), P̈(t) of Eqs. 4–6 (continuous in P and Ṗ at td; P̈ is 0 at both ends)."""
+        p1, v1, a1 = self.main_boom(t)
+        return ReferenceSample((p1, self.rho - p1), (v1, -v1), (a1, -a1))
+
+    def main_boom(self, t: float) -> Tuple[float, float, float]:
+        """P1, Ṗ1, P̈1 (Eqs. 4–6)."""
+        span = self.target - self.start
+        td = self.duration
+        if t >= td:
+            return self.target, 0.0, 0.0
+        if t <= 0.0:
+            return self.start, 0.0, 0.0
+        phase = TWO_PI * t / td
+        return (span * (t / td - math.sin(phase) / TWO_PI) + self.start,
+                span / td * (1.0 - math.cos(phase)),
+                TWO_PI * span / (td * td) * math.sin(phase))

@@ -1,0 +1,28 @@
+# The paper's Sec. 5.2 scenario: initial deviation and time-varying uncertainty.
+# Every value here is also the node's default; copy this file to change a run.
+ac_sim:
+  ros__parameters:
+    dt: 0.001
+    duration: 60.0
+    initial_position_deg: [10.0, 118.0]
+    initial_velocity_deg_per_s: [0.01, 0.01]
+    uncertainty_profile: paper_sec52
+ac_trajectory:
+  ros__parameters:
+    main_boom_start_deg: 5.0
+    main_boom_target_deg: 75.0
+    move_duration: 60.0
+    rho_deg: 120.0
+ac_controller:
+  ros__parameters:
+    controller_type: adcbc
+    bound_initial_deg: [10.0, 8.0]
+    bound_final_deg: [2.0, 1.0]
+    bound_decay_rate: [0.1, 0.1]
+    servo_gain: [5.0, 5.0]
+    kappa: 0.1
+    adaptation_gain: 0.1
+    adaptation_decay: 1.0
+    phi: 0.01
+    weight_matrix: [1.0, 0.0, 0.0, 1.0]
+    initial_adaptive_gain: [0.1, 0.1, 0.1]

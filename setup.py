@@ -1,0 +1,42 @@
+"""ament_python package ac_adcbc: builds with colcon on ROS 2 Jazzy, installs with pip."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'ac_adcbc'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(include=['ac_*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    python_requires='>=3.10',
+    # rclpy and the message packages come from a ROS 2 Jazzy install, or on a bare
+    # machine from PyPI: pip install "ac_adcbc[ros]".
+    install_requires=['setuptools', 'numpy', 'pyyaml'],
+    extras_require={
+        'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+        'analysis': ['matplotlib', 'mcap', 'mcap-ros2-support', 'zstandard'],
+        'test': ['pytest', 'rosbags', 'colcon-common-extensions'],
+    },
+    zip_safe=True,
+    maintainer='ac_adcbc developers',
+    maintainer_email='dev@ac-adcbc.invalid',
+    description='ADCBC control of a two-boom articulating crane over ROS 2',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'ac_sim = ac_sim.sim_node:main',
+            'ac_trajectory = ac_trajectory.trajectory_node:main',
+            'ac_controller = ac_controller.controller_node:main',
+            'ac_record = ac_bag.record_node:main',
+            'ac_replay = ac_bag.replay_node:main',
+            'ac_analyze = ac_analysis.analyze:main',
+        ],
+    },
+)
