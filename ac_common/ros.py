@@ -11,7 +11,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.parameter import Parameter
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -65,11 +66,15 @@ def descriptor_for(spec: ParameterSpec) -> ParameterDescriptor:
             integer_range=[IntegerRange(from_value=int(max(spec.low, -2**63)),
                                         to_value=int(min(spec.high, 2**63 - 1)), step=1)])
     else:
+        # dynamic_typing lets `duration:=5` (an integer on the command line) through;
+        # check_value then makes it a float or says why not.
         return ParameterDescriptor(
             name=spec.name, type=ParameterType.PARAMETER_DOUBLE, description=description,
-            read_only=spec.read_only, floating_point_range=_range(spec.low, spec.high))
+            read_only=spec.read_only, floating_point_range=_range(spec.low, spec.high),
+            dynamic_typing=True)
     return ParameterDescriptor(name=spec.name, type=ptype, description=description,
-                               read_only=spec.read_only)
+                               read_only=spec.read_only,
+                               dynamic_typing=ptype == ParameterType.PARAMETER_DOUBLE_ARRAY)
 
 
 def _ros_default(value: Any) -> Any:
@@ -122,6 +127,16 @@ def ns_to_stamp(ns: int, stamp) -> None:
     stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
 
 
+def make_executor():
+    """The executor the nodes spin in.
+
+    EventsExecutor runs the lockstep loop about 3.5x faster than SingleThreadedExecutor
+    with this rclpy build (325 vs 1190 µs per step, three nodes in one process).  Its
+    spin() hangs here, so callers drive it with spin_once().
+    """
+    return EventsExecutor()
+
+
 def run_node(node_factory: Callable[[], Node], args=None,
              done: Optional[Callable[[Node], bool]] = None) -> int:
     """The Jazzy main(): init, build, spin until shutdown (or `done(node)`), clean up.
@@ -136,7 +151,7 @@ def run_node(node_factory: Callable[[], Node], args=None,
         except StartupError as exc:
             rclpy.logging.get_logger('ac_adcbc').fatal(f'cannot start: {exc}')
             return 2
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not (done is not None and done(node)):
             executor.spin_once(timeout_sec=0.1)

@@ -1,0 +1,109 @@
+"""The three nodes in lockstep over DDS, in one process, against the offline simulator.
+
+The node graph must be the offline loop run through DDS: same joint trajectory (to 1e-9
+rad; in practice bit for bit), every state and command present exactly once, and the
+published controller state equal to the law's own numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ac_controller.adcbc import AdcbcLaw
+from ac_controller.state_fields import STATE_KEYS, state_values
+from ac_sim.closed_loop import Scenario, run_closed_loop
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.parameter import Parameter  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC,  # noqa: E402
+                                 EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC)
+from ac_common.ros import LOOP_QOS, stamp_to_ns  # noqa: E402
+from ac_controller.controller_node import ControllerNode  # noqa: E402
+from ac_sim.sim_node import CraneSimNode  # noqa: E402
+from ac_trajectory.trajectory_node import TrajectoryNode  # noqa: E402
+
+
+class Observer:
+    """A test node that records what crossed DDS, keyed by stamp."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node('graph_observer', context=context)
+        self.states, self.commands, self.controller_states = [], [], []
+        self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state, LOOP_QOS)
+        self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_QOS)
+        self.node.create_subscription(DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller_state,
+                                      LOOP_QOS)
+
+    def _on_state(self, msg):
+        order = [msg.name.index('main_boom_joint'), msg.name.index('aux_boom_joint')]
+        self.states.append((stamp_to_ns(msg.header.stamp), [msg.position[i] for i in order]))
+
+    def _on_command(self, msg):
+        order = [msg.name.index('main_boom_joint'), msg.name.index('aux_boom_joint')]
+        self.commands.append((stamp_to_ns(msg.header.stamp), [msg.effort[i] for i in order]))
+
+    def _on_controller_state(self, msg):
+        status = msg.status[0]
+        assert status.name == CONTROLLER_STATE_STATUS
+        self.controller_states.append((stamp_to_ns(msg.header.stamp),
+                                       [(kv.key, kv.value) for kv in status.values]))
+
+
+@pytest.mark.parametrize('duration', [
+    pytest.param(2.0, id='2s'),
+    pytest.param(60.0, id='sec52-60s', marks=pytest.mark.slow),
+])
+def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
+    """Sec. 5.2 through three nodes: bound held, offline trajectory reproduced, nothing lost."""
+    observer = Observer(ros_context)
+    # Start order on purpose: plant first, controller last; transient-local topics mean
+    # no order can deadlock.
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    trajectory = TrajectoryNode(context=ros_context)
+    controller = ControllerNode(context=ros_context)
+    for node in (observer.node, sim, trajectory, controller):
+        executor.add_node(node)
+    steps = int(round(duration * 1000))
+
+    assert spin(executor, lambda: sim.finished, timeout_sec=30.0 + 3.0 * duration)
+    assert spin(executor, lambda: len(observer.states) == steps + 1
+                and len(observer.controller_states) == steps, timeout_sec=10.0)
+
+    offline = run_closed_loop(Scenario(duration=duration), AdcbcLaw(), keep_outputs=True)
+    state_stamps = [s for s, _ in observer.states]
+    assert state_stamps == list(offline.stamp_ns), 'every state exactly once, in order'
+    assert [s for s, _ in observer.commands] == list(offline.stamp_ns[:-1])
+    assert sim.rejected_commands == 0
+
+    position = np.array([p for _, p in observer.states])
+    assert np.max(np.abs(position - offline.position)) <= 1e-9
+    effort = np.array([u for _, u in observer.commands])
+    assert np.max(np.abs(effort - offline.effort)) <= 1e-6
+
+    # The DDCP (Eq. 9) on what crossed DDS.
+    ratio = np.abs(position - offline.reference) / offline.bound
+    assert np.all(ratio < 1.0), f'max |e|/ϑ = {ratio.max(axis=0)}'
+
+    # Controller state: the law's own numbers, losslessly.
+    for k, (stamp, pairs) in enumerate(observer.controller_states):
+        assert stamp == offline.stamp_ns[k]
+        assert [key for key, _ in pairs] == list(STATE_KEYS)
+        assert pairs == state_values(offline.outputs[k], offline.alpha[k]), f'step {k}'
+
+
+def test_sim_waits_for_a_controller(ros_context, executor, spin):
+    """No controller, no steps: the plant holds state 0 until a peer matches."""
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.05)])
+    trajectory = TrajectoryNode(context=ros_context)
+    executor.add_node(sim)
+    executor.add_node(trajectory)
+    assert not spin(executor, lambda: sim.step_index > 0, timeout_sec=1.0)
+    controller = ControllerNode(context=ros_context)
+    executor.add_node(controller)
+    assert spin(executor, lambda: sim.finished, timeout_sec=15.0)
+    assert sim.step_index == 50
