@@ -1,0 +1,140 @@
+"""ac_controller as a node: inputs matched by name and stamp, bad input refused, retuning."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402,F401
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+
+from ac_common.interface import (EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,  # noqa: E402
+                                 REFERENCE_TOPIC)
+from ac_common.ros import LOOP_QOS, StartupError, ns_to_stamp  # noqa: E402
+from ac_controller.adcbc import AdcbcLaw, ControllerGains  # noqa: E402
+from ac_controller.controller_node import ControllerNode  # noqa: E402
+from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
+
+Q = (math.radians(10.0), math.radians(118.0))
+DQ = (0.001, -0.002)
+
+
+class Harness:
+    """Plays plant and trajectory for one controller."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node('controller_harness', context=context)
+        self.state_pub = self.node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
+        self.ref_pub = self.node.create_publisher(JointTrajectory, REFERENCE_TOPIC, LOOP_QOS)
+        self.commands = []
+        self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC, self.commands.append, LOOP_QOS)
+
+    def send_state(self, stamp_ns, names=JOINT_NAMES, q=Q, dq=DQ):
+        msg = JointState()
+        ns_to_stamp(stamp_ns, msg.header.stamp)
+        msg.name, msg.position, msg.velocity = list(names), list(q), list(dq)
+        self.state_pub.publish(msg)
+
+    def send_reference(self, stamp_ns, sample, names=JOINT_NAMES):
+        msg = JointTrajectory()
+        ns_to_stamp(stamp_ns, msg.header.stamp)
+        msg.joint_names = list(names)
+        pt = JointTrajectoryPoint()
+        pt.positions, pt.velocities, pt.accelerations = (list(sample.position), list(sample.velocity),
+                                                         list(sample.acceleration))
+        msg.points = [pt]
+        self.ref_pub.publish(msg)
+
+
+@pytest.fixture
+def rig(ros_context, executor, spin):
+    controller = ControllerNode(context=ros_context)
+    harness = Harness(ros_context)
+    executor.add_node(controller)
+    executor.add_node(harness.node)
+    assert spin(executor, lambda: harness.state_pub.get_subscription_count() >= 1
+                and harness.ref_pub.get_subscription_count() >= 1
+                and len(harness.node.get_publishers_info_by_topic(EFFORT_COMMAND_TOPIC)) >= 1,
+                timeout_sec=10.0)
+    return controller, harness
+
+
+def effort_by_name(msg):
+    return dict(zip(msg.name, msg.effort))
+
+
+def test_inputs_matched_by_name_and_stamp(rig, executor, spin):
+    controller, harness = rig
+    sample = CycloidTrajectory().sample(0.0)
+    # Reversed joint order in the state: matched by name, the law sees the right joints.
+    harness.send_state(0, names=list(reversed(JOINT_NAMES)), q=tuple(reversed(Q)), dq=tuple(reversed(DQ)))
+    harness.send_reference(1_000_000, CycloidTrajectory().sample(0.001))  # a different stamp
+    assert not spin(executor, lambda: harness.commands, timeout_sec=0.5)
+    harness.send_reference(0, sample)
+    assert spin(executor, lambda: harness.commands, timeout_sec=5.0)
+    expected = AdcbcLaw()(0.0, Q, DQ, sample, ControllerGains().initial_adaptive_gain).effort
+    got = effort_by_name(harness.commands[0])
+    assert (got['main_boom_joint'], got['aux_boom_joint']) == expected
+
+
+@pytest.mark.parametrize('bad_state', [
+    dict(q=(math.nan, Q[1])),
+    dict(dq=(0.0, math.inf)),
+    dict(names=['main_boom_joint', 'wrist_joint']),
+    dict(q=(Q[0],)),
+], ids=['nan-position', 'inf-velocity', 'unknown-joint', 'short-position'])
+def test_bad_state_gives_no_command(rig, executor, spin, bad_state):
+    controller, harness = rig
+    harness.send_reference(0, CycloidTrajectory().sample(0.0))
+    harness.send_state(0, **bad_state)
+    assert spin(executor, lambda: controller._rejected_since_report == 1, timeout_sec=5.0)
+    assert not spin(executor, lambda: harness.commands, timeout_sec=0.3)
+    harness.send_state(0)  # the good state for the same stamp is still answered
+    assert spin(executor, lambda: harness.commands, timeout_sec=5.0)
+    assert all(math.isfinite(u) for u in harness.commands[0].effort)
+
+
+def test_out_of_order_state_is_ignored(rig, executor, spin):
+    controller, harness = rig
+    for stamp in (0, 1_000_000):
+        t = stamp / 1e9
+        harness.send_reference(stamp, CycloidTrajectory().sample(t))
+        harness.send_state(stamp)
+        assert spin(executor, lambda: len(harness.commands) == 1 + stamp // 1_000_000, timeout_sec=5.0)
+    harness.send_state(0)
+    harness.send_reference(0, CycloidTrajectory().sample(0.0))
+    assert not spin(executor, lambda: len(harness.commands) > 2, timeout_sec=0.3)
+
+
+def test_runtime_retuning_is_validated(ros_context):
+    node = ControllerNode(context=ros_context)
+    refused = node.set_parameters([Parameter('kappa', value=-1.0)])[0]
+    assert not refused.successful and 'kappa' in refused.reason
+    refused = node.set_parameters([Parameter('servo_gain', value=[5.0, 0.0])])[0]
+    assert not refused.successful and 'servo_gain' in refused.reason
+    refused = node.set_parameters([Parameter('main_boom_mass', value=900.0)])[0]
+    assert not refused.successful  # the model is read-only
+    accepted = node.set_parameters([Parameter('kappa', value=0.5)])[0]
+    assert accepted.successful
+    assert node._controller.law.gains.kappa == 0.5
+    node.destroy_node()
+
+
+@pytest.mark.parametrize('overrides, named', [
+    ([Parameter('bound_initial_deg', value=[1.0, 8.0])], 'bound_initial_deg'),
+    ([Parameter('bound_final_deg', value=[0.0, 1.0])], 'bound_final_deg'),
+    ([Parameter('weight_matrix', value=[1.0, 0.0, 0.0, -1.0])], 'weight_matrix'),
+    ([Parameter('servo_gain', value=[5.0, -5.0])], 'servo_gain'),
+    ([Parameter('phi', value=0.0)], 'phi'),
+    ([Parameter('adaptation_gain', value=math.nan)], 'adaptation_gain'),
+    ([Parameter('controller_type', value='pid')], 'controller_type'),
+])
+def test_invalid_parameter_stops_start_up_naming_it(ros_context, overrides, named):
+    with pytest.raises(StartupError) as info:
+        ControllerNode(context=ros_context, parameter_overrides=overrides)
+    assert named in str(info.value)

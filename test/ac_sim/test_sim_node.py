@@ -1,0 +1,86 @@
+"""ac_sim as a node: start-up validation and the commands it refuses to integrate."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC  # noqa: E402
+from ac_common.ros import LOOP_QOS, StartupError, ns_to_stamp, stamp_to_ns  # noqa: E402
+from ac_sim.sim_node import CraneSimNode  # noqa: E402
+
+
+@pytest.mark.parametrize('name, value, rule', [
+    ('dt', -0.001, 'dt'),
+    ('dt', 0.0, 'dt'),
+    ('duration', 1e-7, 'duration'),
+    ('initial_position_deg', [10.0], 'needs 2 values'),
+    ('initial_velocity_deg_per_s', [0.0, math.nan], 'finite'),
+    ('uncertainty_profile', 'bogus', 'one of'),
+    ('container_mass', -200.0, 'container_mass'),
+    ('main_boom_length', 0.0, 'main_boom_length'),
+])
+def test_invalid_parameter_stops_start_up_naming_it(ros_context, name, value, rule):
+    with pytest.raises(StartupError) as info:
+        CraneSimNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    assert name in str(info.value) and rule in str(info.value)
+
+
+def test_invalid_parameter_exits_with_code_2_and_says_why():
+    proc = subprocess.run([sys.executable, '-m', 'ac_sim.sim_node', '--ros-args', '-p', 'dt:=-0.5'],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "'dt'" in proc.stderr + proc.stdout
+
+
+class FakeController:
+    """Answers nothing by itself: the test sends each command explicitly."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node('fake_controller', context=context)
+        self.states = []
+        self.node.create_subscription(JointState, JOINT_STATES_TOPIC,
+                                      lambda m: self.states.append(m), LOOP_QOS)
+        self.pub = self.node.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
+
+    def send(self, stamp_ns, names, effort):
+        msg = JointState()
+        ns_to_stamp(stamp_ns, msg.header.stamp)
+        msg.name = list(names)
+        msg.effort = list(effort)
+        self.pub.publish(msg)
+
+
+@pytest.mark.parametrize('stamp_ns, names, effort', [
+    (0, JOINT_NAMES, [math.nan, 0.0]),
+    (0, JOINT_NAMES, [0.0, math.inf]),
+    (0, ['main_boom_joint'], [1.0]),
+    (0, ['main_boom_joint', 'wrist_joint'], [1.0, 2.0]),
+    (0, JOINT_NAMES, [1.0, 2.0, 3.0]),
+    (1_000_000, JOINT_NAMES, [1.0, 2.0]),  # answers a state that does not exist yet
+], ids=['nan', 'inf', 'missing-joint', 'unknown-joint', 'wrong-length', 'wrong-stamp'])
+def test_bad_command_never_reaches_the_integrator(ros_context, executor, spin, stamp_ns, names, effort):
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.01)])
+    fake = FakeController(ros_context)
+    executor.add_node(sim)
+    executor.add_node(fake.node)
+    assert spin(executor, lambda: len(fake.states) == 1, timeout_sec=10.0)
+    before = sim.step_index
+    fake.send(stamp_ns, names, effort)
+    assert spin(executor, lambda: sim.rejected_commands == 1, timeout_sec=5.0)
+    assert sim.step_index == before and len(fake.states) == 1
+
+    # A good command afterwards is integrated; effort is matched by name.
+    fake.send(0, list(reversed(JOINT_NAMES)), [2.0, 1.0])
+    assert spin(executor, lambda: len(fake.states) == 2, timeout_sec=5.0)
+    second = fake.states[1]
+    assert stamp_to_ns(second.header.stamp) == 1_000_000
+    assert dict(zip(second.name, second.effort)) == {'main_boom_joint': 1.0, 'aux_boom_joint': 2.0}
