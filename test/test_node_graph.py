@@ -71,18 +71,20 @@ def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
     steps = int(round(duration * 1000))
 
     assert spin(executor, lambda: sim.finished, timeout_sec=30.0 + 3.0 * duration)
-    assert spin(executor, lambda: len(observer.states) == steps + 1
-                and len(observer.controller_states) == steps, timeout_sec=10.0)
+    # The controller answers every state, the last one too; the plant applied `steps`
+    # commands and ended the run with state `steps`.
+    assert spin(executor, lambda: len(observer.states) == steps + 1 and len(observer.commands) == steps + 1
+                and len(observer.controller_states) == steps + 1, timeout_sec=10.0)
 
     offline = run_closed_loop(Scenario(duration=duration), AdcbcLaw(), keep_outputs=True)
     state_stamps = [s for s, _ in observer.states]
     assert state_stamps == list(offline.stamp_ns), 'every state exactly once, in order'
-    assert [s for s, _ in observer.commands] == list(offline.stamp_ns[:-1])
+    assert [s for s, _ in observer.commands] == list(offline.stamp_ns)
     assert sim.rejected_commands == 0
 
     position = np.array([p for _, p in observer.states])
     assert np.max(np.abs(position - offline.position)) <= 1e-9
-    effort = np.array([u for _, u in observer.commands])
+    effort = np.array([u for _, u in observer.commands[:-1]])
     assert np.max(np.abs(effort - offline.effort)) <= 1e-6
 
     # The DDCP (Eq. 9) on what crossed DDS.
@@ -90,7 +92,7 @@ def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
     assert np.all(ratio < 1.0), f'max |e|/ϑ = {ratio.max(axis=0)}'
 
     # Controller state: the law's own numbers, losslessly.
-    for k, (stamp, pairs) in enumerate(observer.controller_states):
+    for k, (stamp, pairs) in enumerate(observer.controller_states[:-1]):
         assert stamp == offline.stamp_ns[k]
         assert [key for key, _ in pairs] == list(STATE_KEYS)
         assert pairs == state_values(offline.outputs[k], offline.alpha[k]), f'step {k}'

@@ -1,0 +1,1 @@
+"""Running the node graph as separate processes, as `ros2 launch` would, and experiments."""

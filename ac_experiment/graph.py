@@ -1,0 +1,150 @@
+"""Start the stack's nodes as separate processes, wait for the run's end, stop them cleanly.
+
+This is what `launch/ac_adcbc.launch.py` does on a ROS install, for machines without
+ros2launch: each node is `python -m <module> --ros-args --params-file ... -p ...`, on a
+ROS domain of its own, with DDS discovery kept on this machine unless the caller's
+environment says otherwise.  The plant ends the run by exiting after its last step; the
+other nodes (and the recorder, last, so it drains everything) then get SIGINT.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Sequence
+
+NODE_MODULES = {
+    'ac_sim': 'ac_sim.sim_node',
+    'ac_trajectory': 'ac_trajectory.trajectory_node',
+    'ac_controller': 'ac_controller.controller_node',
+}
+RECORDER_MODULE = 'ac_bag.record_node'
+
+
+def graph_environment(domain_id: Optional[int] = None, base: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
+    """The environment of a run: loopback-only discovery unless set, a domain if given."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+    # The processes import this package whether it is installed or run from a checkout.
+    root = str(Path(__file__).resolve().parent.parent)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (root, env.get('PYTHONPATH', '')) if p)
+    return env
+
+
+def ros_value(value) -> str:
+    """A parameter value as `-p name:=value` text (YAML)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(ros_value(v) for v in value) + ']'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def node_command(node: str, params_file: Optional[Path] = None,
+                 overrides: Optional[Mapping[str, object]] = None) -> List[str]:
+    cmd = [sys.executable, '-m', NODE_MODULES[node], '--ros-args']
+    if params_file is not None:
+        cmd += ['--params-file', str(params_file)]
+    for name, value in (overrides or {}).items():
+        cmd += ['-p', f'{name}:={ros_value(value)}']
+    return cmd
+
+
+@dataclass
+class GraphResult:
+    """Exit codes by process name, wall time of the run, and where the logs are."""
+
+    exit_codes: Dict[str, Optional[int]]
+    wall_time: float
+    log_dir: Path
+    bag_dir: Optional[Path] = None
+    timed_out: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return not self.timed_out and all(code == 0 for code in self.exit_codes.values())
+
+    def describe_failure(self) -> str:
+        bad = {k: v for k, v in self.exit_codes.items() if v != 0}
+        msg = f'processes with a non-zero exit: {bad}' if bad else ''
+        if self.timed_out:
+            msg = 'the run timed out; ' + msg
+        tails = []
+        for name in bad:
+            log = self.log_dir / f'{name}.log'
+            if log.exists():
+                tails.append(f'--- {log} ---\n' + '\n'.join(log.read_text(errors='replace').splitlines()[-15:]))
+        return '\n'.join([msg] + tails)
+
+
+@dataclass
+class GraphSpec:
+    """One run: a params file, per-node overrides, and whether to record."""
+
+    params_file: Optional[Path] = None
+    overrides: Dict[str, Dict[str, object]] = field(default_factory=dict)
+    bag_dir: Optional[Path] = None
+    log_dir: Path = Path('log')
+    domain_id: Optional[int] = None
+    timeout_sec: float = 600.0
+
+
+def _stop(proc: subprocess.Popen, timeout_sec: float = 15.0) -> Optional[int]:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout_sec)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def run_graph(spec: GraphSpec, nodes: Sequence[str] = ('ac_trajectory', 'ac_controller', 'ac_sim')) -> GraphResult:
+    """Run the graph until the plant exits (or the timeout), then stop everything."""
+    env = graph_environment(spec.domain_id)
+    spec.log_dir.mkdir(parents=True, exist_ok=True)
+    procs: Dict[str, subprocess.Popen] = {}
+    logs = []
+
+    def start(name: str, cmd: List[str]) -> None:
+        log = open(spec.log_dir / f'{name}.log', 'w')
+        logs.append(log)
+        procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                       stdin=subprocess.DEVNULL)
+
+    t0 = time.monotonic()
+    timed_out = False
+    try:
+        if spec.bag_dir is not None:
+            recorder = [sys.executable, '-m', RECORDER_MODULE, '-o', str(spec.bag_dir), '--ros-args',
+                        '-p', 'use_sim_time:=true']
+            start('ac_record', recorder)
+        for name in nodes:
+            start(name, node_command(name, spec.params_file, spec.overrides.get(name)))
+        sim = procs['ac_sim']
+        try:
+            sim.wait(timeout=spec.timeout_sec)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+        wall = time.monotonic() - t0
+        codes: Dict[str, Optional[int]] = {}
+        for name in [n for n in procs if n != 'ac_record'] + (['ac_record'] if 'ac_record' in procs else []):
+            codes[name] = _stop(procs[name])
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        for log in logs:
+            log.close()
+    return GraphResult(codes, wall, spec.log_dir, spec.bag_dir, timed_out)

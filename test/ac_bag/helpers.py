@@ -1,0 +1,63 @@
+"""Messages of every stack type and small waiting helpers shared by the ac_bag tests."""
+
+import time
+from typing import Callable, Dict, List
+
+from ac_common.interface import STACK_TOPICS, JOINT_NAMES
+
+
+def stack_messages(n: int) -> Dict[str, List[object]]:
+    """n distinct messages for every topic of STACK_TOPICS (values depend on the index)."""
+    from builtin_interfaces.msg import Duration, Time
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    def stamp(i):
+        return Time(sec=i // 1000, nanosec=(i % 1000) * 1_000_000)
+
+    def joint_state(i, scale):
+        return JointState(name=list(JOINT_NAMES), position=[scale * i, -0.5 * i],
+                          velocity=[0.25 * i, 1.0], effort=[float(i), 2.0 * i])
+
+    def fill_header(msg, i):
+        msg.header.stamp = stamp(i)
+        msg.header.frame_id = 'base'
+        return msg
+
+    def trajectory(i):
+        msg = JointTrajectory(joint_names=list(JOINT_NAMES))
+        fill_header(msg, i)
+        msg.points = [JointTrajectoryPoint(positions=[0.1 * i, 0.2 * i], velocities=[1.0, 2.0],
+                                           accelerations=[0.0, -1.0],
+                                           time_from_start=Duration(sec=k, nanosec=i))
+                      for k in range(3)]
+        return msg
+
+    def diagnostics(i):
+        msg = DiagnosticArray(status=[DiagnosticStatus(
+            level=DiagnosticStatus.OK, name='ac_controller/state', message=f'step {i}',
+            hardware_id='crane', values=[KeyValue(key='e', value=repr(0.5 * i))])])
+        return fill_header(msg, i)
+
+    makers: Dict[str, Callable[[int], object]] = {
+        'rosgraph_msgs/msg/Clock': lambda i: Clock(clock=stamp(i)),
+        'sensor_msgs/msg/JointState': lambda i: fill_header(joint_state(i, 1.5), i),
+        'trajectory_msgs/msg/JointTrajectory': trajectory,
+        'diagnostic_msgs/msg/DiagnosticArray': diagnostics,
+    }
+    return {topic: [makers[t](i) for i in range(n)] for topic, t in STACK_TOPICS.items()}
+
+
+def wait_until(condition: Callable[[], bool], timeout: float, step: Callable[[], None] = None) -> bool:
+    """Run `step` (e.g. an executor spin_once) until `condition()` or the deadline."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        if step is not None:
+            step()
+        else:
+            time.sleep(0.01)
+    return condition()
