@@ -20,10 +20,11 @@ from ac_common.parameter_spec import ParameterSpec, ParameterValueError, check_v
 
 # The lockstep loop: nothing may be lost (reliable), and a peer that matches late must
 # still receive the state the loop waits on (transient local keeps the last samples for
-# late joiners).  Depth bounds what an out-of-loop subscriber such as a recorder may lag.
+# late joiners).  The depth is what an out-of-loop subscriber such as a recorder may lag
+# behind, or how late it may match and still get the run from its start: 10 s at 1 kHz.
 LOOP_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=10000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

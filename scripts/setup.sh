@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Create .venv with ROS 2 Jazzy (PyPI wheels) and this package; idempotent.
+# Usage: scripts/setup.sh   (AC_VENV=/path overrides the venv location)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=${AC_VENV:-.venv}
+
+pick_python() {
+  # The ROS 2 Jazzy wheels exist for CPython 3.10–3.13.
+  for py in "${PYTHON:-}" python3.12 python3.11 python3.13 python3.10 python3; do
+    [ -n "$py" ] && command -v "$py" >/dev/null 2>&1 || continue
+    if "$py" -c 'import sys; sys.exit(not ((3, 10) <= sys.version_info[:2] <= (3, 13)))'; then
+      echo "$py"; return 0
+    fi
+  done
+  echo "no CPython 3.10–3.13 found (the ROS 2 Jazzy wheels need one)" >&2
+  return 1
+}
+
+if [ ! -x "$venv/bin/python" ]; then
+  py=$(pick_python)
+  echo "creating $venv with $($py --version)"
+  "$py" -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install --quiet --upgrade pip
+"$venv/bin/python" -m pip install --quiet -r requirements.txt
+"$venv/bin/python" -m pip install --quiet --no-deps -e .
+# First import re-execs once to set LD_LIBRARY_PATH; this also proves rclpy loads.
+"$venv/bin/python" -c 'import rclpy, sensor_msgs.msg, ac_sim.sim_node' \
+  || { echo "rclpy does not import in $venv" >&2; exit 1; }
+echo "ready: $venv"
