@@ -37,6 +37,7 @@ setup(
             'ac_record = ac_bag.record_node:main',
             'ac_replay = ac_bag.replay_node:main',
             'ac_analyze = ac_analysis.analyze:main',
+            'ac_run = ac_experiment.run_cli:main',
         ],
     },
 )

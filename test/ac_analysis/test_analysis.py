@@ -21,7 +21,7 @@ from ac_analysis.summary import summarize, tracking
 from ac_common.interface import JOINT_NAMES
 from ac_common.parameter_spec import resolve
 from ac_controller.parameters import CONTROLLER_SPECS, build_bound
-from conftest import SAMPLES, STEPS, degrees
+from analysis_bags import SAMPLES, STEPS, degrees
 
 DT = 1e-3
 

@@ -10,7 +10,7 @@ from mcap_ros2.writer import Writer
 
 from ac_analysis.bag_reader import BagError, BagReader, UndecodableTopicWarning, mcap_files
 from ac_analysis.run_data import load_run
-from conftest import SAMPLES, STEPS, msgdef
+from analysis_bags import SAMPLES, STEPS, msgdef
 
 
 def test_rosbag2_only_topics_sample_opens():

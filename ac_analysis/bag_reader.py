@@ -1,0 +1,129 @@
+"""Read rosbag2 MCAP bags without ROS: decoded messages per topic.
+
+A bag is a rosbag2 directory (metadata.yaml plus its MCAP files) or a bare `.mcap`
+file.  Messages are decoded from the `ros2msg` schemas stored in the file itself
+(`mcap_ros2.decoder.DecoderFactory`), so no message package need be installed.  A topic
+whose schema cannot be decoded (not CDR/ros2msg, or a definition the parser rejects) is
+skipped with an `UndecodableTopicWarning` and listed in `BagReader.skipped`; the other
+topics are still read.  Files are read linearly with chunk and data-section CRCs checked.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional
+
+import yaml
+from mcap.reader import NonSeekingReader
+from mcap_ros2.decoder import DecoderFactory
+
+
+class BagError(ValueError):
+    """The path is not a readable rosbag2 MCAP bag."""
+
+
+class UndecodableTopicWarning(UserWarning):
+    """A topic of the bag was skipped because its messages cannot be decoded."""
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One decoded message; `log_time_ns` is the recorder's receive time (sim time)."""
+
+    topic: str
+    type_name: str
+    log_time_ns: int
+    message: Any
+
+
+def mcap_files(path: Path) -> List[Path]:
+    """The MCAP files of a bag, in recording order.
+
+    A directory's files come from metadata.yaml (`relative_file_paths`); without it, every
+    `*.mcap` in the directory in name order.
+    """
+    path = Path(path)
+    if path.is_file():
+        if path.suffix != '.mcap':
+            raise BagError(f'{path}: not an MCAP file (expected a .mcap file or a rosbag2 directory)')
+        return [path]
+    if not path.is_dir():
+        raise BagError(f'{path}: no such bag')
+    metadata = path / 'metadata.yaml'
+    if metadata.is_file():
+        info = (yaml.safe_load(metadata.read_text()) or {}).get('rosbag2_bagfile_information') or {}
+        storage = info.get('storage_identifier', 'mcap')
+        if storage != 'mcap':
+            raise BagError(f'{path}: storage {storage!r} is not supported, only mcap')
+        files = [path / p for p in info.get('relative_file_paths') or []]
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            raise BagError(f'{path}: metadata.yaml lists missing files {missing}')
+    else:
+        files = sorted(path.glob('*.mcap'))
+    if not files:
+        raise BagError(f'{path}: the bag has no MCAP file')
+    return files
+
+
+class BagReader:
+    """Iterate over the decoded messages of a bag, topic by topic as recorded."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.files = mcap_files(self.path)
+        # topic -> why it was skipped; filled while messages are read.
+        self.skipped: Dict[str, str] = {}
+
+    def messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[BagMessage]:
+        """Decoded messages of `topics` (all topics if None), in file order.
+
+        File order is not stamp order in general; callers sort by header stamp.
+        """
+        wanted = None if topics is None else set(topics)
+        for file in self.files:
+            factory = DecoderFactory()
+            decoders: Dict[int, Optional[Callable[[bytes], Any]]] = {}
+            with open(file, 'rb') as stream:
+                reader = NonSeekingReader(stream, validate_crcs=True)
+                for schema, channel, record in reader.iter_messages(topics=wanted, log_time_order=False):
+                    if channel.id not in decoders:
+                        decoders[channel.id] = self._decoder(factory, schema, channel)
+                    decode = decoders[channel.id]
+                    if decode is None:
+                        continue
+                    try:
+                        message = decode(record.data)
+                    except Exception as exc:  # a corrupt payload: drop the topic, keep the bag
+                        self._skip(channel.topic, f'a message does not decode: {exc}')
+                        decoders[channel.id] = None
+                        continue
+                    yield BagMessage(channel.topic, schema.name, record.log_time, message)
+
+    def _decoder(self, factory: DecoderFactory, schema, channel) -> Optional[Callable[[bytes], Any]]:
+        if schema is None:
+            self._skip(channel.topic, 'the channel has no schema')
+            return None
+        parser_log = io.StringIO()  # the vendored rosidl parser prints the offending line
+        try:
+            with contextlib.redirect_stderr(parser_log):
+                decode = factory.decoder_for(channel.message_encoding, schema)
+        except Exception as exc:  # the vendored rosidl parser raises several types
+            detail = ' '.join(parser_log.getvalue().split()) or str(exc)
+            self._skip(channel.topic, f'schema {schema.name!r} does not parse '
+                                      f'({type(exc).__name__}: {detail})')
+            return None
+        if decode is None:
+            self._skip(channel.topic, f'encoding {channel.message_encoding!r} / schema encoding '
+                                      f'{schema.encoding!r} is not cdr / ros2msg')
+        return decode
+
+    def _skip(self, topic: str, reason: str) -> None:
+        if topic not in self.skipped:
+            self.skipped[topic] = reason
+            warnings.warn(f'{self.path}: skipping topic {topic}: {reason}', UndecodableTopicWarning,
+                          stacklevel=2)

@@ -1,0 +1,105 @@
+"""Report figure of one or more runs (matplotlib, Agg backend).
+
+Panels, one column per joint: joint angle q against the reference P [deg]; tracking
+error e = q − P inside its envelope ±ϑ (the DDCP, Eqs. 8–9) [deg]; control input u
+(Eq. 30) [N·m]; and, across both columns, the adaptive gain α̃ (Eq. 34).  Several runs
+are overlaid, one colour per run, named in the figure legend.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use('Agg')
+
+import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.ticker import EngFormatter  # noqa: E402
+
+from ac_analysis.metrics import RAD_TO_DEG  # noqa: E402
+from ac_analysis.run_data import RecordedRun  # noqa: E402
+from ac_analysis.summary import Tracking, adaptive_gain, effort, states_and_reference  # noqa: E402
+
+JOINT_TITLES = ('Main boom', 'Auxiliary boom')
+ALPHA_STYLES = ('-', '--', ':')
+
+
+def _style_legend(ax, entries, loc='best') -> None:
+    handles = [Line2D([], [], color='0.3', linestyle=ls, linewidth=lw) for _, ls, lw in entries]
+    ax.legend(handles, [label for label, _, _ in entries], loc=loc, fontsize='small', framealpha=0.8)
+
+
+def comparison_figure(runs: Sequence[RecordedRun], trackings: Sequence[Tracking],
+                      labels: Sequence[str]) -> Figure:
+    """The comparison figure of `runs` (with their `trackings`), one colour and label per run."""
+    if not (len(runs) == len(trackings) == len(labels)) or not runs:
+        raise ValueError('plot_runs needs one tracking and one label per run, and at least one run')
+    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    fig = plt.figure(figsize=(13, 13), layout='constrained')
+    grid = fig.add_gridspec(4, 2, height_ratios=(1, 1, 1, 0.9))
+    ax_q = [fig.add_subplot(grid[0, j]) for j in range(2)]
+    ax_e = [fig.add_subplot(grid[1, j], sharex=ax_q[j]) for j in range(2)]
+    ax_u = [fig.add_subplot(grid[2, j], sharex=ax_q[j]) for j in range(2)]
+    ax_a = fig.add_subplot(grid[3, :], sharex=ax_q[0])
+    any_bound = False
+    for n, (run, tr, label) in enumerate(zip(runs, trackings, labels)):
+        color = colors[n % len(colors)]
+        qp = states_and_reference(run)
+        u = effort(run)
+        alpha = adaptive_gain(run)
+        for j in range(2):
+            if qp is not None:
+                t, q, p = qp
+                ax_q[j].plot(t, q[:, j] * RAD_TO_DEG, color=color, linewidth=1.6)
+                ax_q[j].plot(t, p[:, j] * RAD_TO_DEG, color=color, linestyle='--', linewidth=1.0)
+            ax_e[j].plot(tr.time, tr.error[:, j] * RAD_TO_DEG, color=color, linewidth=1.6)
+            if tr.bound is not None:
+                any_bound = True
+                for sign in (1.0, -1.0):
+                    ax_e[j].plot(tr.time, sign * tr.bound[:, j] * RAD_TO_DEG, color=color,
+                                 linestyle='--', linewidth=1.0)
+            if u is not None:
+                ax_u[j].plot(u[0], u[1][:, j], color=color, linewidth=1.2)
+        if alpha is not None:
+            for i in range(3):
+                ax_a.plot(alpha[0], alpha[1][:, i], color=color, linestyle=ALPHA_STYLES[i], linewidth=1.4)
+
+    for j in range(2):
+        ax_q[j].set_title(f'{JOINT_TITLES[j]}: joint angle q{j + 1} and reference P{j + 1}')
+        ax_q[j].set_ylabel(f'q{j + 1}, P{j + 1} [deg]')
+        _style_legend(ax_q[j], [(f'q{j + 1} measured', '-', 1.6), (f'P{j + 1} reference', '--', 1.0)])
+        ax_e[j].set_title(f'{JOINT_TITLES[j]}: tracking error e{j + 1} = q{j + 1} − P{j + 1}'
+                          + (f' within ±ϑ{j + 1} (Eq. 9)' if any_bound else ''))
+        ax_e[j].set_ylabel(f'e{j + 1} [deg]')
+        ax_e[j].axhline(0.0, color='0.6', linewidth=0.6)
+        _style_legend(ax_e[j], [(f'e{j + 1}', '-', 1.6)] + ([(f'±ϑ{j + 1}', '--', 1.0)] if any_bound else []),
+                      loc='best')
+        ax_u[j].set_title(f'{JOINT_TITLES[j]}: control input u{j + 1} (Eq. 30)')
+        ax_u[j].set_ylabel(f'u{j + 1} [N·m]')
+        ax_u[j].yaxis.set_major_formatter(EngFormatter(sep=' '))
+        ax_u[j].set_xlabel('t [s]')
+    ax_a.set_title('Adaptive gain α̃ (Eq. 34)')
+    ax_a.set_ylabel('α̃ [-]')
+    ax_a.set_xlabel('t [s]')
+    _style_legend(ax_a, [(f'α̃{i + 1}', ALPHA_STYLES[i], 1.4) for i in range(3)], loc='upper left')
+    for ax in ax_q + ax_e + ax_u + [ax_a]:
+        ax.grid(True, linewidth=0.5, alpha=0.5)
+        ax.margins(x=0)
+    fig.legend([Line2D([], [], color=colors[n % len(colors)], linewidth=2.5) for n in range(len(runs))],
+               list(labels), loc='outside upper center', ncols=min(len(runs), 6), fontsize='medium')
+    return fig
+
+
+def plot_runs(runs: Sequence[RecordedRun], trackings: Sequence[Tracking], labels: Sequence[str],
+              path: Path) -> Path:
+    """Write `comparison_figure` as a PNG at `path`."""
+    fig = comparison_figure(runs, trackings, labels)
+    try:
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
+    return Path(path)

@@ -1,0 +1,87 @@
+"""Regression check: replay a bag's states and references through the control law offline.
+
+The states and references recorded at the same stamp are fed, in stamp order, to
+`AdaptiveController(build_law(resolve(CONTROLLER_SPECS, params)))` — the objects the
+controller node builds from the same parameters — and each offline u_k (Eq. 30) is
+compared with the u_k recorded on /ac/effort_command at that stamp.  α̃ advances between
+the fed stamps exactly as in the node (forward Euler of Eq. 34), so the controller that
+recorded the bag gives a difference of exactly 0: CDR float64 and integer stamps
+round-trip losslessly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import numpy as np
+import yaml
+
+from ac_analysis.run_data import RecordedRun
+from ac_analysis.summary import AnalysisError, matched
+from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC
+from ac_common.parameter_spec import node_parameters, resolve
+from ac_controller.adcbc import AdaptiveController
+from ac_controller.parameters import CONTROLLER_SPECS, build_law
+from ac_trajectory.cycloid import ReferenceSample
+
+CONTROLLER_NODE = 'ac_controller'
+
+# Parameters a controller node has that are not the law's (rclpy's own).
+NODE_ONLY_PARAMETERS = ('use_sim_time',)
+NODE_ONLY_PREFIXES = ('qos_overrides.',)
+
+
+def controller_parameters(params_file: Optional[Path]) -> Dict[str, Any]:
+    """The law's parameter overrides from a ROS 2 params YAML (node `ac_controller`, `/**`).
+
+    rclpy's own parameters (use_sim_time, qos_overrides.*) are dropped; an unknown name
+    is an error when the values are resolved.  No file: the defaults.
+    """
+    if params_file is None:
+        return {}
+    data = yaml.safe_load(Path(params_file).read_text()) or {}
+    values = node_parameters(data, CONTROLLER_NODE)
+    return {k: v for k, v in values.items()
+            if k not in NODE_ONLY_PARAMETERS and not k.startswith(NODE_ONLY_PREFIXES)}
+
+
+@dataclass(frozen=True)
+class RegressionResult:
+    """Largest |u_offline − u_recorded| per joint over the compared steps."""
+
+    max_abs_diff_Nm: Tuple[float, float]
+    steps_compared: int  # steps with a state, a reference and a recorded command
+    steps_fed: int  # steps with a state and a reference, all fed to the law
+
+    @property
+    def identical(self) -> bool:
+        return self.steps_compared > 0 and max(self.max_abs_diff_Nm) == 0.0
+
+    def to_dict(self) -> Dict[str, Any]:
+        return {'max_abs_diff_Nm': list(self.max_abs_diff_Nm), 'steps_compared': self.steps_compared,
+                'steps_fed': self.steps_fed, 'identical': self.identical}
+
+
+def regression_check(run: RecordedRun, params: Mapping[str, Any]) -> RegressionResult:
+    """Recompute u for every recorded state and compare with the recorded commands."""
+    if run.joint_states is None or run.reference is None or run.effort_command is None:
+        raise AnalysisError(f'{run.path}: the regression check needs {JOINT_STATES_TOPIC}, '
+                            f'{REFERENCE_TOPIC} and {EFFORT_COMMAND_TOPIC}')
+    controller = AdaptiveController(build_law(resolve(CONTROLLER_SPECS, params)))
+    stamps, i_state, i_ref = matched(run.joint_states, run.reference)
+    # Python floats, as the node has them from the message.
+    q = run.joint_states.columns['position'][i_state].tolist()
+    dq = run.joint_states.columns['velocity'][i_state].tolist()
+    ref = run.reference.columns
+    p, dp, ddp = (ref[k][i_ref].tolist() for k in ('position', 'velocity', 'acceleration'))
+    offline = np.empty((len(stamps), 2))
+    for k, stamp in enumerate(stamps.tolist()):
+        sample = ReferenceSample(tuple(p[k]), tuple(dp[k]), tuple(ddp[k]))
+        offline[k] = controller.update(stamp, tuple(q[k]), tuple(dq[k]), sample).effort
+    _, i_off, i_cmd = np.intersect1d(stamps, run.effort_command.stamp_ns, assume_unique=True,
+                                     return_indices=True)
+    diff = np.abs(offline[i_off] - run.effort_command.columns['effort'][i_cmd])
+    worst = np.max(diff, axis=0) if len(diff) else np.zeros(2)
+    return RegressionResult((float(worst[0]), float(worst[1])), len(i_off), len(stamps))
