@@ -53,6 +53,12 @@ class CraneParameters:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be a positive finite number, got {value!r}')
+        # The paper's container term of M11, m((l − L)² + 2L(L − l c2)), keeps M positive
+        # definite for l ≤ L only (with l > L, det M < 0 at some q2).
+        if self.aux_boom_length > self.main_boom_length:
+            raise ValueError(f'aux_boom_length ({self.aux_boom_length!r} m) must not exceed '
+                             f'main_boom_length ({self.main_boom_length!r} m): the model\'s M is '
+                             f'not positive definite then')
 
 
 NOMINAL_PARAMETERS = CraneParameters()

@@ -27,10 +27,16 @@ def crane_parameter_specs(what: str) -> List[ParameterSpec]:
 
 
 def crane_parameters(values: Mapping[str, Any]) -> CraneParameters:
-    return CraneParameters(
+    """CraneParameters from parameter values; ParameterValueError when they are inconsistent."""
+    params = CraneParameters(
         container_mass=values['container_mass'], main_boom_mass=values['main_boom_mass'],
         aux_boom_mass=values['aux_boom_mass'], main_boom_length=values['main_boom_length'],
         aux_boom_length=values['aux_boom_length'], gravity=values['gravity'])
+    try:
+        params.validate()
+    except ValueError as exc:
+        raise ParameterValueError(str(exc)) from None
+    return params
 
 
 SIM_SPECS: List[ParameterSpec] = [

@@ -84,3 +84,10 @@ def test_bad_command_never_reaches_the_integrator(ros_context, executor, spin, s
     second = fake.states[1]
     assert stamp_to_ns(second.header.stamp) == 1_000_000
     assert dict(zip(second.name, second.effort)) == {'main_boom_joint': 1.0, 'aux_boom_joint': 2.0}
+
+
+def test_aux_boom_longer_than_main_boom_is_refused(ros_context):
+    """M of Appendix A is positive definite only for l ≤ L (EQUATIONS.md §1)."""
+    with pytest.raises(StartupError) as info:
+        CraneSimNode(context=ros_context, parameter_overrides=[Parameter('aux_boom_length', value=20.0)])
+    assert 'aux_boom_length' in str(info.value) and 'main_boom_length' in str(info.value)

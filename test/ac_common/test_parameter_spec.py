@@ -1,0 +1,119 @@
+"""Tests of the parameter specs shared by nodes and offline tools (STYLE.md: validated once,
+the error names the parameter)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ac_common.parameter_spec import (ParameterSpec, ParameterValueError, check_value, node_parameters, resolve,
+                                      spec_table)
+
+FLOAT = ParameterSpec('kappa', 0.1, 'a gain', 0.0, 10.0)
+INT = ParameterSpec('queue_depth', 10, 'an integer', 1, 100)
+TUPLE = ParameterSpec('servo_gain', (5.0, 5.0), 'a pair', 1e-9, 1e6)
+STRING = ParameterSpec('profile', 'nominal', 'a choice', choices=('nominal', 'paper_sec52'))
+FREE_STRING = ParameterSpec('label', 'run', 'any text')
+BOOL = ParameterSpec('enabled', True, 'a switch')
+SPECS = [FLOAT, INT, TUPLE, STRING, FREE_STRING, BOOL]
+
+
+@pytest.mark.parametrize('spec,value', [
+    (FLOAT, math.nan), (FLOAT, math.inf), (FLOAT, -math.inf), (FLOAT, -0.1), (FLOAT, 10.5), (FLOAT, '0.1'),
+    (FLOAT, True), (FLOAT, None), (FLOAT, [0.1]),
+    (INT, 1.5), (INT, 10.0), (INT, True), (INT, 0), (INT, 101), (INT, '10'),
+    (TUPLE, (5.0,)), (TUPLE, (5.0, 5.0, 5.0)), (TUPLE, []), (TUPLE, 5.0), (TUPLE, '55'), (TUPLE, (5.0, math.nan)),
+    (TUPLE, (math.inf, 5.0)), (TUPLE, (5.0, 0.0)), (TUPLE, (5.0, 'x')), (TUPLE, (5.0, False)),
+    (STRING, 'sec53'), (STRING, 1), (STRING, None),
+    (FREE_STRING, 3.0),
+    (BOOL, 1), (BOOL, 'true'), (BOOL, 0.0),
+])
+def test_check_value_rejects_and_names_the_parameter(spec, value):
+    with pytest.raises(ParameterValueError) as info:
+        check_value(spec, value)
+    assert repr(spec.name) in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize('spec,value,expected', [
+    (FLOAT, 3, 3.0), (FLOAT, 0.0, 0.0), (FLOAT, 10.0, 10.0),
+    (INT, 1, 1), (INT, 100, 100),
+    (TUPLE, [1.0, 2], (1.0, 2.0)), (TUPLE, (1e6, 1e-9), (1e6, 1e-9)),
+    (STRING, 'paper_sec52', 'paper_sec52'), (FREE_STRING, 'anything', 'anything'),
+    (BOOL, False, False),
+])
+def test_check_value_accepts_and_normalises(spec, value, expected):
+    got = check_value(spec, value)
+    assert got == expected and type(got) is type(expected)
+
+
+def test_tuple_error_says_which_element():
+    with pytest.raises(ParameterValueError, match=r"'servo_gain'\[1\]"):
+        check_value(TUPLE, (5.0, math.nan))
+
+
+def test_resolve_defaults_and_overrides():
+    values = resolve(SPECS, {'kappa': 2, 'servo_gain': [1.0, 3.0]})
+    assert values == {'kappa': 2.0, 'queue_depth': 10, 'servo_gain': (1.0, 3.0), 'profile': 'nominal',
+                      'label': 'run', 'enabled': True}
+    assert resolve(SPECS, {}) == {s.name: s.default for s in SPECS}
+
+
+def test_resolve_rejects_unknown_names():
+    with pytest.raises(ParameterValueError) as info:
+        resolve(SPECS, {'kapa': 0.2, 'kappa': 0.2})
+    assert 'kapa' in str(info.value)
+
+
+def test_resolve_checks_overrides():
+    with pytest.raises(ParameterValueError, match='kappa'):
+        resolve(SPECS, {'kappa': math.nan})
+
+
+PARAMS_YAML = """
+/**:
+  ros__parameters:
+    use_sim_time: true
+    label: shared
+ac_controller:
+  ros__parameters:
+    kappa: 0.5
+    servo_gain: [2.0, 3.0]
+/ac_sim:
+  ros__parameters:
+    dt: 0.002
+ac_trajectory:
+  ros__parameters: {}
+"""
+
+
+@pytest.fixture
+def params_data():
+    yaml = pytest.importorskip('yaml')
+    return yaml.safe_load(PARAMS_YAML)
+
+
+def test_node_parameters_reads_wildcard_and_node_sections(params_data):
+    """A ROS 2 params YAML: '/**' applies to every node, 'name' and '/name' to that node."""
+    assert node_parameters(params_data, 'ac_controller') == {
+        'use_sim_time': True, 'label': 'shared', 'kappa': 0.5, 'servo_gain': [2.0, 3.0]}
+    assert node_parameters(params_data, 'ac_sim') == {'use_sim_time': True, 'label': 'shared', 'dt': 0.002}
+    assert node_parameters(params_data, 'ac_trajectory') == {'use_sim_time': True, 'label': 'shared'}
+    assert node_parameters(params_data, 'other') == {'use_sim_time': True, 'label': 'shared'}
+    assert node_parameters({}, 'ac_sim') == {}
+
+
+def test_node_parameters_then_resolve(params_data):
+    section = node_parameters(params_data, 'ac_controller')
+    section.pop('use_sim_time')
+    values = resolve(SPECS, section)
+    assert values['kappa'] == 0.5 and values['servo_gain'] == (2.0, 3.0) and values['label'] == 'shared'
+
+
+def test_spec_table_lists_every_parameter():
+    table = spec_table(SPECS).splitlines()
+    assert len(table) == 2 + len(SPECS)
+    for spec, row in zip(SPECS, table[2:]):
+        assert f'`{spec.name}`' in row and spec.description in row
+    assert 'nominal, paper_sec52' in table[2 + SPECS.index(STRING)]
