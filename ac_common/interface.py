@@ -12,6 +12,7 @@ REFERENCE_TOPIC = '/ac/reference'
 EFFORT_COMMAND_TOPIC = '/ac/effort_command'
 CONTROLLER_STATE_TOPIC = '/ac/controller_state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
+PLANT_TRUTH_TOPIC = '/ac/plant_truth'
 
 # Every topic of the stack with its ROS type name, in the order data flows.
 STACK_TOPICS: Dict[str, str] = {
@@ -21,10 +22,13 @@ STACK_TOPICS: Dict[str, str] = {
     EFFORT_COMMAND_TOPIC: 'sensor_msgs/msg/JointState',
     CONTROLLER_STATE_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+    PLANT_TRUTH_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 # Name of the DiagnosticStatus carrying the per-step controller state.
 CONTROLLER_STATE_STATUS = 'ac_controller/state'
+# Name of the DiagnosticStatus carrying the plant's ground truth per state.
+PLANT_TRUTH_STATUS = 'ac_sim/ground_truth'
 
 
 class JointNameError(ValueError):

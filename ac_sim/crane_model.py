@@ -227,6 +227,21 @@ def rk4_step(profile: ParameterProfile, t: float, dt: float, state: CraneState,
 
 
 
+TRUTH_KEYS = ('container_mass', 'main_boom_mass', 'aux_boom_mass', 'main_boom_length',
+              'aux_boom_length', 'M11', 'M12', 'M22')
+
+
+def ground_truth(params: CraneParameters, q2: float) -> Tuple[Tuple[str, float], ...]:
+    """What only the plant knows at a state: its true parameters and true M(q).
+
+    Published on /ac/plant_truth so that analysis can evaluate Assumption 1's W
+    (Eqs. 24–27), which needs the true Θ = M·diag(d).
+    """
+    m11, m12, _, m22 = mass_matrix(params, q2)
+    return tuple(zip(TRUTH_KEYS, (params.container_mass, params.main_boom_mass, params.aux_boom_mass,
+                                  params.main_boom_length, params.aux_boom_length, m11, m12, m22)))
+
+
 class CranePlant:
     """The simulated crane: integer-nanosecond time, state, and one RK4 step per command.
 
@@ -245,6 +260,10 @@ class CranePlant:
     @property
     def stamp_ns(self) -> int:
         return self.step_index * self.dt_ns
+
+    def ground_truth(self) -> Tuple[Tuple[str, float], ...]:
+        """True parameters and M at the current state (see `ground_truth`)."""
+        return ground_truth(self.profile(stamp_seconds(self.stamp_ns)), self.state.q2)
 
     def step(self, u1: float, u2: float) -> CraneState:
         """Hold u over [t_k, t_k + dt] and advance to t_{k+1}."""

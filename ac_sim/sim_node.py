@@ -9,6 +9,8 @@ Lockstep protocol (issue #2):
 
 The loop topics are reliable and transient-local, so a peer that matches late (for
 example the trajectory node) still receives the pending state: no start order deadlocks.
+/ac/plant_truth carries, per state, the true parameters and true M(q) (what only the
+plant knows; analysis needs them for Assumption 1's W, Eqs. 24–27).
 JointState.effort carries the torque applied over the step that led to the state
 (zero in the first state).
 """
@@ -22,11 +24,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import (CLOCK_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
-                                 JointNameError, joint_indices, pick)
+                                 PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC, JointNameError, joint_indices, pick)
 from ac_common.parameter_spec import ParameterValueError
 from ac_common.ros import LOOP_QOS, StartupError, declare_parameters, ns_to_stamp, run_node, stamp_to_ns
 from ac_sim.closed_loop import step_count
@@ -48,6 +51,7 @@ class CraneSimNode(Node):
             self._plant = build_plant(values)
         except ParameterValueError as exc:
             raise StartupError(str(exc)) from None
+        self._profile_name = values['uncertainty_profile']
         self._final_step = step_count(values['duration'], self._plant.dt_ns)
         if self._final_step < 1:
             raise StartupError(f"parameter 'duration' = {values['duration']!r} is shorter than one step "
@@ -55,6 +59,7 @@ class CraneSimNode(Node):
 
         self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, LOOP_QOS)
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
+        self._truth_pub = self.create_publisher(DiagnosticArray, PLANT_TRUTH_TOPIC, LOOP_QOS)
         self._command_sub = self.create_subscription(
             JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_QOS)
         self._last_effort = (0.0, 0.0)
@@ -121,10 +126,15 @@ class CraneSimNode(Node):
         msg.velocity = [s.dq1, s.dq2]
         msg.effort = list(self._last_effort)
         self._state_pub.publish(msg)
+        # Off the loop's critical path: the controller already has what it needs.
+        truth = DiagnosticStatus(name=PLANT_TRUTH_STATUS, hardware_id='crane',
+                                 message=self._profile_name,
+                                 values=[KeyValue(key=k, value=repr(v)) for k, v in self._plant.ground_truth()])
+        self._truth_pub.publish(DiagnosticArray(header=msg.header, status=[truth]))
 
     def finish(self, timeout_sec: float = 2.0) -> None:
         """Give reliable peers the chance to acknowledge the last samples before exit."""
-        for pub in (self._clock_pub, self._state_pub):
+        for pub in (self._clock_pub, self._state_pub, self._truth_pub):
             pub.wait_for_all_acked(timeout=Duration(nanoseconds=int(timeout_sec * 1e9)))
 
 

@@ -91,3 +91,31 @@ def test_aux_boom_longer_than_main_boom_is_refused(ros_context):
     with pytest.raises(StartupError) as info:
         CraneSimNode(context=ros_context, parameter_overrides=[Parameter('aux_boom_length', value=20.0)])
     assert 'aux_boom_length' in str(info.value) and 'main_boom_length' in str(info.value)
+
+
+def test_ground_truth_is_the_true_plant_at_each_state(ros_context, executor, spin):
+    """/ac/plant_truth: the Sec. 5.2 true parameters at t_k and the true M(q_k)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from ac_common.interface import PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC
+    from ac_sim.crane_model import mass_matrix, paper_sec52_profile
+
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.01)])
+    fake = FakeController(ros_context)
+    truths = []
+    fake.node.create_subscription(DiagnosticArray, PLANT_TRUTH_TOPIC, truths.append, LOOP_QOS)
+    executor.add_node(sim)
+    executor.add_node(fake.node)
+    for k in range(3):
+        assert spin(executor, lambda: len(fake.states) == k + 1 and len(truths) == k + 1, timeout_sec=10.0)
+        fake.send(k * 1_000_000, JOINT_NAMES, [150000.0, 8000.0])
+    profile = paper_sec52_profile()
+    for state, truth in zip(fake.states, truths):
+        assert truth.header.stamp == state.header.stamp
+        status = truth.status[0]
+        assert status.name == PLANT_TRUTH_STATUS
+        values = {kv.key: float(kv.value) for kv in status.values}
+        true = profile(stamp_to_ns(state.header.stamp) / 1e9)
+        assert values['container_mass'] == true.container_mass
+        assert values['main_boom_length'] == true.main_boom_length
+        m11, m12, _, m22 = mass_matrix(true, state.position[1])
+        assert (values['M11'], values['M12'], values['M22']) == (m11, m12, m22)
