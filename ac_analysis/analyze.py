@@ -27,7 +27,7 @@ from ac_analysis.bag_reader import UndecodableTopicWarning
 from ac_analysis.metrics import RAD_TO_DEG, RunMetrics
 from ac_analysis.regression import RegressionResult, controller_parameters, regression_check
 from ac_analysis.run_data import load_run
-from ac_analysis.summary import AnalysisError, summarize, tracking
+from ac_analysis.summary import AnalysisError, assumption_margin, summarize, tracking
 from ac_common.parameter_spec import resolve
 from ac_controller.parameters import CONTROLLER_SPECS, build_bound
 
@@ -106,7 +106,15 @@ def analyze(bags: Sequence[Path], labels: Sequence[str], params_file: Optional[P
         if reg is not None:
             entry['regression'] = reg.to_dict()
         document['bags'].append(entry)
-    document['table'] = format_table(labels, metrics, regressions)
+    for entry, run in zip(document['bags'], runs):
+        w = assumption_margin(run, params)
+        entry['assumption_w'] = None if w is None else {'min': float(w[1].min()), 'max': float(w[1].max()),
+                                                        'time_of_min_s': float(w[0][w[1].argmin()])}
+        if w is not None:
+            document.setdefault('w_lines', []).append(
+                f"{entry['label']}: Assumption 1's W (Eq. 26) in [{w[1].min():.4g}, {w[1].max():.4g}], "
+                f"lowest at t = {w[0][w[1].argmin()]:.3f} s")
+    document['table'] = '\n'.join([format_table(labels, metrics, regressions)] + document.pop('w_lines', []))
     return document
 
 

@@ -15,10 +15,12 @@ import numpy as np
 
 from ac_analysis.bag_reader import BagReader
 from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC, EFFORT_COMMAND_TOPIC,
-                                 JOINT_NAMES, JOINT_STATES_TOPIC, REFERENCE_TOPIC, joint_indices, pick)
+                                 JOINT_NAMES, JOINT_STATES_TOPIC, PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC,
+                                 REFERENCE_TOPIC, joint_indices, pick)
 from ac_controller.state_fields import parse_state_values
 
-ANALYSED_TOPICS = (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC)
+ANALYSED_TOPICS = (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC,
+                   PLANT_TRUTH_TOPIC)
 
 
 @dataclass
@@ -47,6 +49,7 @@ class RecordedRun:
     effort_command: Optional[StampedSeries]  # effort
     controller_state: Optional[StampedSeries]  # one column per STATE_KEYS key
     skipped_topics: Dict[str, str] = field(default_factory=dict)
+    plant_truth: Optional[StampedSeries] = None  # one column per ac_sim.crane_model.TRUTH_KEYS key
 
 
 def stamp_ns(header) -> int:
@@ -81,9 +84,9 @@ def _reference_row(msg) -> Dict[str, Tuple[float, ...]]:
             'acceleration': pick(point.accelerations, idx, 'accelerations')}
 
 
-def _controller_state_row(msg) -> Optional[Dict[str, float]]:
+def _status_values(msg, name: str) -> Optional[Dict[str, float]]:
     for status in msg.status:
-        if status.name == CONTROLLER_STATE_STATUS:
+        if status.name == name:
             return parse_state_values((kv.key, kv.value) for kv in status.values)
     return None
 
@@ -101,7 +104,8 @@ def load_run(path: Path) -> RecordedRun:
         elif m.topic == REFERENCE_TOPIC:
             row = _reference_row(msg)
         else:
-            row = _controller_state_row(msg)
+            row = _status_values(msg, CONTROLLER_STATE_STATUS if m.topic == CONTROLLER_STATE_TOPIC
+                                 else PLANT_TRUTH_STATUS)
             if row is None:
                 continue
         rows[m.topic].append((stamp_ns(msg.header), row))
@@ -112,4 +116,5 @@ def load_run(path: Path) -> RecordedRun:
         if bad is not None:
             raise ValueError(f'{path}: {CONTROLLER_STATE_TOPIC} at stamp {bad} ns has other keys than the first')
     return RecordedRun(Path(path), _series(rows[JOINT_STATES_TOPIC]), _series(rows[REFERENCE_TOPIC]),
-                       _series(rows[EFFORT_COMMAND_TOPIC]), _series(state_rows), dict(reader.skipped))
+                       _series(rows[EFFORT_COMMAND_TOPIC]), _series(state_rows), dict(reader.skipped),
+                       _series(rows[PLANT_TRUTH_TOPIC]))

@@ -8,7 +8,7 @@ controller's own e_i and ϑ_i).  Otherwise e = q − P from /joint_states and
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Any, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -16,7 +16,12 @@ from ac_analysis.metrics import RunMetrics, joint_metrics, missing_stamps, stamp
 from ac_analysis.run_data import RecordedRun, StampedSeries
 from ac_common.interface import (CONTROLLER_STATE_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
                                  REFERENCE_TOPIC)
+from ac_common.parameter_spec import resolve
+from ac_controller.assumption import assumption_w
+from ac_controller.parameters import CONTROLLER_SPECS
 from ac_controller.performance_bound import PerformanceBound
+from ac_sim.crane_model import mass_matrix
+from ac_sim.parameters import crane_parameters
 
 ERROR_KEYS = ('e_1', 'e_2')
 BOUND_KEYS = ('bound_1', 'bound_2')
@@ -139,3 +144,29 @@ def summarize(run: RecordedRun, bound: Optional[PerformanceBound] = None) -> Run
         bound_source=tr.bound_source,
         skipped_topics=dict(run.skipped_topics),
     )
+
+
+def assumption_margin(run: RecordedRun, params: Mapping[str, Any]) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """(t [s], W) of Assumption 1 (Eqs. 24–27) along the run, or None if the bag lacks it.
+
+    Needs the plant's ground truth (true M), the states (q2 for the nominal Mᴺ), and the
+    controller state (the scale d of Θ = M·diag(d)); Q and the nominal model come from
+    the controller's parameters.
+    """
+    truth, states, cs = run.plant_truth, run.joint_states, run.controller_state
+    if truth is None or states is None or cs is None or 'scale_1' not in cs.columns:
+        return None
+    stamps, it, ic = matched(truth, cs)
+    stamps, jt, js = np.intersect1d(stamps, states.stamp_ns, assume_unique=True, return_indices=True)
+    it, ic = it[jt], ic[jt]
+    if stamps.size == 0:
+        return None
+    values = resolve(CONTROLLER_SPECS, params)
+    nominal = crane_parameters(values)
+    q2 = states.columns['position'][js, 1]
+    m11, m12, m22 = (truth.columns[k][it] for k in ('M11', 'M12', 'M22'))
+    true_mass = np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
+    nominal_mass = np.array([np.reshape(mass_matrix(nominal, float(v)), (2, 2)) for v in q2])
+    scale = _columns(cs, ('scale_1', 'scale_2'))[ic]
+    weight = np.reshape(values['weight_matrix'], (2, 2))
+    return stamps / 1e9, assumption_w(true_mass, nominal_mass, scale, weight)

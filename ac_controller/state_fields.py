@@ -18,6 +18,7 @@ STATE_KEYS: Tuple[str, ...] = (
     'epsilon_1', 'epsilon_2',  # ε (Eq. 22)
     'e_1', 'e_2',  # q − P [rad]
     'bound_1', 'bound_2',  # ϑ [rad]
+    'scale_1', 'scale_2',  # d with Θ = M·diag(d) (Eq. 15): ϑᵢsᵢ for ADCBC, 1 untransformed
     'margin',  # 1 − max |e_i|/ϑ_i
     'tau1_1', 'tau1_2', 'tau2_1', 'tau2_2', 'tau3_1', 'tau3_2',  # Eqs. 21, 23, 31
     'Z', 'eta',  # Eqs. 28, 33
@@ -35,6 +36,7 @@ def state_values(out: ControlOutput, alpha) -> List[Tuple[str, str]]:
         out.epsilon[0], out.epsilon[1],
         tr.error[0], tr.error[1],
         tr.bound[0], tr.bound[1],
+        tr.scale[0], tr.scale[1],
         out.margin,
         out.tau1[0], out.tau1[1], out.tau2[0], out.tau2[1], out.tau3[0], out.tau3[1],
         out.uncertainty_bound, out.eta,

@@ -36,6 +36,7 @@ from ac_sim.closed_loop import step_count
 from ac_sim.parameters import SIM_SPECS, build_plant
 
 NODE_NAME = 'ac_sim'
+PROGRESS_PERIOD_NS = 5_000_000_000  # a progress line every 5 simulated seconds
 
 
 class CraneSimNode(Node):
@@ -105,6 +106,9 @@ class CraneSimNode(Node):
         self._plant.step(u1, u2)
         self._last_effort = (u1, u2)
         self._publish_state()
+        if self._plant.stamp_ns % PROGRESS_PERIOD_NS == 0:
+            self.get_logger().info(f'simulated {self._plant.stamp_ns / 1e9:.1f} s of '
+                                   f'{self._final_step * self._plant.dt_ns / 1e9:.1f} s')
         if self._plant.step_index >= self._final_step:
             self.finished = True
             self.get_logger().info(f'run complete: {self._final_step + 1} states published')
