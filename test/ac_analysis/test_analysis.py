@@ -149,7 +149,9 @@ def test_cli_writes_json_table_and_png(nominal_bag, stiff_bag, nominal_run, tmp_
     assert doc['params_file'] == str(params)
     nominal, stiff = doc['bags']
     assert set(nominal) == {'label', 'path', 'duration_s', 'error_source', 'bound_source', 'joints',
-                            'alpha_range', 'counts', 'missing', 'duplicates', 'skipped_topics', 'regression'}
+                            'alpha_range', 'counts', 'missing', 'duplicates', 'skipped_topics', 'regression',
+                            'assumption_w'}
+    assert nominal['assumption_w'] is None  # these bags carry no /ac/plant_truth
     assert set(nominal['joints'][0]) == {
         'joint', 'max_bound_ratio', 'first_bound_crossing_s', 'max_abs_error_rad', 'max_abs_error_deg',
         'rms_error_rad', 'rms_error_deg', 'final_error_rad', 'final_error_deg', 'max_abs_u_Nm',
