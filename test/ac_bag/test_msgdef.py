@@ -7,7 +7,7 @@ import pytest
 from mcap.reader import make_reader
 
 from ac_bag.msgdef import DELIMITER, DefinitionNotFound, message_definition, type_hash
-from conftest import SAMPLES
+from bag_helpers import SAMPLES
 
 
 def sample_schemas():

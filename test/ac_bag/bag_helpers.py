@@ -1,9 +1,24 @@
-"""Messages of every stack type and small waiting helpers shared by the ac_bag tests."""
+"""Messages of every stack type, exact CDR bytes and waiting helpers for the ac_bag tests.
 
+The shared test/conftest.py sets ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE and
+PYTHONPATH in os.environ, so subprocesses inherit them.
+"""
+
+import functools
+import os
 import time
+from pathlib import Path
 from typing import Callable, Dict, List
 
-from ac_common.interface import STACK_TOPICS, JOINT_NAMES
+from ac_common.interface import JOINT_NAMES, STACK_TOPICS
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLES = Path('/work/shared/rosbag2-samples')
+
+
+def subprocess_env():
+    """Environment for ac_record/ac_replay subprocesses (unbuffered, so logs are complete)."""
+    return dict(os.environ, PYTHONUNBUFFERED='1')
 
 
 def stack_messages(n: int) -> Dict[str, List[object]]:
@@ -61,3 +76,41 @@ def wait_until(condition: Callable[[], bool], timeout: float, step: Callable[[],
         else:
             time.sleep(0.01)
     return condition()
+
+
+@functools.lru_cache(maxsize=1)
+def _typestore():
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def cdr(msg) -> bytes:
+    """Exact CDR bytes of an rclpy message, serialized by rosbags.
+
+    rclpy's serialize_message appends stray bytes for some types (76 for JointTrajectory)
+    and leaves padding uninitialised; a bag must hold the bytes a DDS reader would get.
+    """
+    import array
+
+    import numpy as np
+    store = _typestore()
+
+    def name_of(m):
+        return f'{type(m).__module__.split(".")[0]}/msg/{type(m).__name__}'
+
+    def convert(m):
+        fields = {}
+        for field, field_type in m.get_fields_and_field_types().items():
+            value = getattr(m, field)
+            if field_type in ('byte', 'octet'):   # rclpy gives bytes of length 1, rosbags an int
+                value = value[0]
+            elif hasattr(value, 'get_fields_and_field_types'):
+                value = convert(value)
+            elif isinstance(value, (array.array, np.ndarray)):
+                value = np.array(value)
+            elif isinstance(value, list) and value and hasattr(value[0], 'get_fields_and_field_types'):
+                value = [convert(v) for v in value]
+            fields[field] = value
+        return store.types[name_of(m)](**fields)
+
+    return bytes(store.serialize_cdr(convert(msg), name_of(msg)))

@@ -1,0 +1,339 @@
+"""A chunked MCAP writer for rosbag2 bag directories (no rclpy import).
+
+Why not `mcap.writer.Writer`: it puts schemas and channels inside the current chunk (as
+rosbag2's libmcap does) and has no way to close a chunk on a timer.  For a recorder that
+may be SIGKILLed, the schema and channel of a topic are written outside any chunk the
+moment the topic is added, and a chunk is closed (written to the OS, not fsynced) at
+least every `max_chunk_age` seconds of wall time by a background thread, so a kill loses
+at most that much.  The receive path only appends a tuple to a deque; message records,
+message indexes and zstd/lz4 compression are done on the writer thread.
+
+Layout (MCAP spec, profile `ros2`): magic, Header, the opening `rosbag2` Metadata record
+(rosbag2's `update_metadata` at open), then Schema/Channel records and Chunks each
+followed by its MessageIndex records, the closing `rosbag2` Metadata, DataEnd, the
+summary (schemas, channels, Statistics, ChunkIndex, MetadataIndex, SummaryOffsets),
+Footer, magic.  On close metadata.yaml is written next to the file (temp file + rename).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import struct
+import threading
+import time
+import zlib
+from pathlib import Path
+from typing import Deque, Dict, List, Optional, Sequence, Tuple
+
+from .bagmeta import (OfferedQos, TopicInfo, bag_metadata_node, emit, metadata_yaml_text,
+                      qos_to_channel_text)
+
+MAGIC = b'\x89MCAP0\r\n'
+PROFILE = 'ros2'
+LIBRARY = 'ac_bag 0.1.0 (rosbag2_storage_mcap layout)'
+COMPRESSIONS = ('zstd', 'lz4', 'none')
+
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS = 0x06, 0x07, 0x08, 0x0B
+OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
+
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, length, channel, sequence, log, publish
+
+
+def _str(s: str) -> bytes:
+    b = s.encode('utf-8')
+    return struct.pack('<I', len(b)) + b
+
+
+def _map(d: Dict[str, str]) -> bytes:
+    body = b''.join(_str(k) + _str(v) for k, v in d.items())
+    return struct.pack('<I', len(body)) + body
+
+
+def record(opcode: int, body: bytes) -> bytes:
+    return struct.pack('<BQ', opcode, len(body)) + body
+
+
+def schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
+    return record(OP_SCHEMA, struct.pack('<H', schema_id) + _str(name) + _str(encoding)
+                  + struct.pack('<I', len(data)) + data)
+
+
+def channel_record(channel_id: int, schema_id: int, topic: str, encoding: str,
+                   metadata: Dict[str, str]) -> bytes:
+    return record(OP_CHANNEL, struct.pack('<HH', channel_id, schema_id) + _str(topic)
+                  + _str(encoding) + _map(metadata))
+
+
+def metadata_record(name: str, metadata: Dict[str, str]) -> bytes:
+    return record(OP_METADATA, _str(name) + _map(metadata))
+
+
+def _compressor(compression: str):
+    if compression == 'zstd':
+        import zstandard
+        return 'zstd', zstandard.ZstdCompressor(level=1).compress
+    if compression == 'lz4':
+        import lz4.frame
+        return 'lz4', lz4.frame.compress
+    if compression == 'none':
+        return '', None
+    raise ValueError(f'compression {compression!r} is not one of {COMPRESSIONS}')
+
+
+@dataclasses.dataclass
+class _Topic:
+    info: TopicInfo
+    channel_id: int
+    sequence: int = 0
+
+
+class _Chunk:
+    """Message records of the open chunk and their per-channel index."""
+
+    def __init__(self) -> None:
+        self.data = bytearray()
+        self.index: Dict[int, List[Tuple[int, int]]] = {}
+        self.start = None
+        self.end = None
+        self.opened = time.monotonic()
+
+    def add(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
+            data: bytes) -> None:
+        offset = len(self.data)
+        self.data += _MESSAGE_HEAD.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence,
+                                        log_time, publish_time)
+        self.data += data
+        self.index.setdefault(channel_id, []).append((log_time, offset))
+        if self.start is None or log_time < self.start:
+            self.start = log_time
+        if self.end is None or log_time > self.end:
+            self.end = log_time
+
+
+class BagWriter:
+    """Writes one rosbag2 bag directory: `<dir>/<dir name>_0.mcap` and metadata.yaml.
+
+    `add_topic` and `write` may be called from any thread; `write` is cheap (a deque
+    append).  Call `start()` to close chunks from a background thread, or `drain()`
+    yourself; `close()` finishes the file and writes metadata.yaml.
+    """
+
+    def __init__(self, bag_dir, compression: str = 'zstd', chunk_size: int = 1 << 20,
+                 max_chunk_age: float = 0.15, file_name: Optional[str] = None,
+                 output_path: Optional[Path] = None) -> None:
+        """`file_name` defaults to rosbag2's `<dir name>_0.mcap`; `output_path` (used by
+        recovery) writes the bytes elsewhere while metadata names `file_name`."""
+        self.bag_dir = Path(bag_dir)
+        if output_path is None and self.bag_dir.exists() and any(self.bag_dir.iterdir()):
+            # rosbag2 refuses an existing output directory too.
+            raise FileExistsError(f'output directory {self.bag_dir} exists and is not empty')
+        self.bag_dir.mkdir(parents=True, exist_ok=True)
+        self.file_name = file_name or f'{self.bag_dir.name}_0.mcap'
+        self.path = Path(output_path) if output_path is not None else self.bag_dir / self.file_name
+        self.compression, self._compress = _compressor(compression)
+        self.chunk_size = int(chunk_size)
+        self.max_chunk_age = float(max_chunk_age)
+
+        self._queue: Deque[tuple] = collections.deque()
+        self._file_lock = threading.Lock()    # file, schemas, channels, summary state
+        self._drain_lock = threading.Lock()   # one drainer at a time
+        self._topics: Dict[str, _Topic] = {}
+        self._by_channel: Dict[int, _Topic] = {}
+        self._schemas: Dict[str, Tuple[int, bytes]] = {}   # type -> (id, record)
+        self._channel_records: List[bytes] = []
+        self._chunk_indexes: List[bytes] = []
+        self._metadata_indexes: List[bytes] = []
+        self._counts: Dict[int, int] = {}
+        self._start: Optional[int] = None
+        self._end: Optional[int] = None
+        self._chunk = _Chunk()
+        self._stop = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+        self._closed = False
+
+        self._file = open(self.path, 'wb')
+        self._file.write(MAGIC + record(OP_HEADER, _str(PROFILE) + _str(LIBRARY)))
+        self._write_metadata_record()
+        self._file.flush()
+
+    # -- set-up -------------------------------------------------------------------------
+
+    def add_topic(self, topic: str, type_name: str, definition: str, type_hash: str,
+                  offered_qos: Sequence[OfferedQos], encoding: str = 'ros2msg') -> int:
+        """Register a topic; its Schema and Channel reach the OS at once. Returns channel id."""
+        with self._file_lock:
+            if topic in self._topics:
+                return self._topics[topic].channel_id
+            out = b''
+            if type_name not in self._schemas:
+                schema_id = len(self._schemas) + 1
+                rec = schema_record(schema_id, type_name, encoding, definition.encode('utf-8'))
+                self._schemas[type_name] = (schema_id, rec)
+                out += rec
+            schema_id = self._schemas[type_name][0]
+            channel_id = len(self._topics) + 1
+            info = TopicInfo(topic, type_name, type_hash, list(offered_qos))
+            rec = channel_record(channel_id, schema_id, topic, 'cdr', {
+                'offered_qos_profiles': qos_to_channel_text(info.offered_qos),
+                'topic_type_hash': type_hash})
+            self._channel_records.append(rec)
+            out += rec
+            entry = _Topic(info, channel_id)
+            self._topics[topic] = entry
+            self._by_channel[channel_id] = entry
+            self._counts[channel_id] = 0
+            self._file.write(out)
+            self._file.flush()
+            return channel_id
+
+    # -- receive path -------------------------------------------------------------------
+
+    def write(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
+        """Queue one serialized message (thread-safe, O(1))."""
+        self._queue.append((channel_id, log_time, publish_time, data))
+
+    # -- chunking -----------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Close chunks from a background thread (size or `max_chunk_age`, whichever first)."""
+        self._thread = threading.Thread(target=self._run, name='ac_bag-writer', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        period = self.max_chunk_age / 4
+        while not self._stop.wait(period):
+            self.drain()
+
+    def drain(self, force: bool = False) -> None:
+        """Move queued messages into chunks; close the open chunk when due (or `force`)."""
+        with self._drain_lock:
+            queue, chunk = self._queue, self._chunk
+            for _ in range(len(queue)):
+                channel_id, log_time, publish_time, data = queue.popleft()
+                entry = self._by_channel[channel_id]
+                chunk.add(channel_id, entry.sequence, log_time, publish_time, data)
+                entry.sequence += 1
+                if len(chunk.data) >= self.chunk_size:
+                    self._close_chunk()
+                    chunk = self._chunk
+            age = time.monotonic() - chunk.opened
+            if chunk.data and (force or age >= self.max_chunk_age):
+                self._close_chunk()
+            elif not chunk.data:
+                chunk.opened = time.monotonic()
+
+    def _close_chunk(self) -> None:
+        chunk, self._chunk = self._chunk, _Chunk()
+        raw = bytes(chunk.data)
+        compressed = self._compress(raw) if self._compress else raw
+        body = (struct.pack('<QQQI', chunk.start, chunk.end, len(raw), zlib.crc32(raw))
+                + _str(self.compression) + struct.pack('<Q', len(compressed)))
+        chunk_head = struct.pack('<BQ', OP_CHUNK, len(body) + len(compressed)) + body
+        indexes = []
+        for channel_id, entries in chunk.index.items():
+            packed = b''.join(struct.pack('<QQ', t, o) for t, o in entries)
+            indexes.append((channel_id, record(
+                OP_MESSAGE_INDEX, struct.pack('<HI', channel_id, len(packed)) + packed)))
+        with self._file_lock:
+            chunk_start = self._file.tell()
+            self._file.write(chunk_head)
+            self._file.write(compressed)
+            index_start = self._file.tell()
+            offsets = {}
+            for channel_id, rec in indexes:
+                offsets[channel_id] = self._file.tell()
+                self._file.write(rec)
+            index_length = self._file.tell() - index_start
+            self._file.flush()
+            offsets_map = b''.join(struct.pack('<HQ', c, o) for c, o in offsets.items())
+            self._chunk_indexes.append(record(OP_CHUNK_INDEX, struct.pack(
+                '<QQQQ', chunk.start, chunk.end, chunk_start, index_start - chunk_start)
+                + struct.pack('<I', len(offsets_map)) + offsets_map
+                + struct.pack('<Q', index_length) + _str(self.compression)
+                + struct.pack('<QQ', len(compressed), len(raw))))
+            for channel_id, entries in chunk.index.items():
+                self._counts[channel_id] += len(entries)
+            self._start = chunk.start if self._start is None else min(self._start, chunk.start)
+            self._end = chunk.end if self._end is None else max(self._end, chunk.end)
+
+    # -- finishing ----------------------------------------------------------------------
+
+    @property
+    def message_count(self) -> int:
+        return sum(self._counts.values())
+
+    def topics(self) -> List[TopicInfo]:
+        """Topic metadata with the counts of messages already in closed chunks."""
+        out = []
+        for entry in self._topics.values():
+            count = self._counts[entry.channel_id]
+            out.append(dataclasses.replace(entry.info, message_count=count))
+        return out
+
+    def _metadata_node(self) -> dict:
+        return bag_metadata_node(self.file_name, self.topics(), self.message_count,
+                                 self._start, self._end)
+
+    def _write_metadata_record(self) -> None:
+        offset = self._file.tell()
+        rec = metadata_record('rosbag2', {'serialized_metadata': emit(self._metadata_node())})
+        self._file.write(rec)
+        self._metadata_indexes.append(record(
+            OP_METADATA_INDEX, struct.pack('<QQ', offset, len(rec)) + _str('rosbag2')))
+
+    def close(self) -> None:
+        """Write the last chunk, summary, footer, then metadata.yaml. Idempotent."""
+        if self._closed:
+            return
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+        self.drain(force=True)
+        with self._file_lock:
+            self._closed = True
+            f = self._file
+            self._write_metadata_record()
+            f.write(record(OP_DATA_END, struct.pack('<I', 0)))
+            summary_start = f.tell()
+            groups = [
+                (OP_SCHEMA, [rec for _, rec in self._schemas.values()]),
+                (OP_CHANNEL, self._channel_records),
+                (OP_STATISTICS, [self._statistics_record()]),
+                (OP_CHUNK_INDEX, self._chunk_indexes),
+                (OP_METADATA_INDEX, self._metadata_indexes),
+            ]
+            summary = bytearray()
+            offsets = bytearray()
+            for opcode, recs in groups:
+                if not recs:
+                    continue
+                group = b''.join(recs)
+                offsets += record(OP_SUMMARY_OFFSET, struct.pack(
+                    '<BQQ', opcode, summary_start + len(summary), len(group)))
+                summary += group
+            summary_offset_start = summary_start + len(summary)
+            summary += offsets
+            footer_head = struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, summary_offset_start)
+            crc = zlib.crc32(footer_head, zlib.crc32(bytes(summary)))
+            f.write(summary)
+            f.write(footer_head + struct.pack('<I', crc))
+            f.write(MAGIC)
+            f.close()
+        write_metadata_yaml(self.bag_dir, self._metadata_node())
+
+    def _statistics_record(self) -> bytes:
+        counts = b''.join(struct.pack('<HQ', c, n) for c, n in self._counts.items())
+        return record(OP_STATISTICS, struct.pack(
+            '<QHIIIIQQ', self.message_count, len(self._schemas), len(self._topics), 0,
+            len(self._metadata_indexes), len(self._chunk_indexes),
+            self._start or 0, self._end or 0) + struct.pack('<I', len(counts)) + counts)
+
+
+def write_metadata_yaml(bag_dir: Path, node: dict) -> None:
+    """metadata.yaml via a temp file and rename, so a reader never sees half a file."""
+    tmp = Path(bag_dir) / 'metadata.yaml.tmp'
+    tmp.write_text(metadata_yaml_text(node), encoding='utf-8')
+    os.replace(tmp, Path(bag_dir) / 'metadata.yaml')
