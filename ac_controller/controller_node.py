@@ -1,7 +1,7 @@
 """`ac_controller`: the ADCBC law between /joint_states, /ac/reference and the plant.
 
 When it holds a state and a reference with the same stamp (newer than the last one it
-answered) it evaluates the law and publishes, stamped like the state:
+answered; either may come first) it evaluates the law and publishes, stamped like the state:
 - /ac/effort_command (sensor_msgs/JointState, effort by joint name);
 - /ac/controller_state (diagnostic_msgs/DiagnosticArray, every inner quantity of the law
   as repr(float), see `state_fields`);
@@ -39,6 +39,7 @@ from ac_trajectory.cycloid import ReferenceSample
 
 NODE_NAME = 'ac_controller'
 SPECS_BY_NAME = {s.name: s for s in CONTROLLER_SPECS}
+MAX_PENDING = 64  # inputs held per topic while their partner is missing
 
 
 class InputError(ValueError):
@@ -87,8 +88,10 @@ class ControllerNode(Node):
         self._margin_warning = self._values['margin_warning']
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._state: Optional[Tuple[int, Tuple[float, float], Tuple[float, float]]] = None
-        self._reference: Optional[Tuple[int, ReferenceSample]] = None
+        # Inputs waiting for their partner, by stamp.  In lockstep there is at most one of
+        # each; a replayed bag may deliver state k+1 before reference k.
+        self._pending_states: Dict[int, Tuple[Tuple[float, float], Tuple[float, float]]] = {}
+        self._pending_references: Dict[int, ReferenceSample] = {}
         self._command_pub = self.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
         self._state_pub = self.create_publisher(DiagnosticArray, CONTROLLER_STATE_TOPIC, LOOP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -110,10 +113,9 @@ class ControllerNode(Node):
         except (InputError, JointNameError, ValueError) as exc:
             self._reject(f'state: {exc}')
             return
-        if not self._is_new(state[0]):
-            return
-        self._state = state
-        self._maybe_step()
+        stamp_ns, q, dq = state
+        if self._is_new(stamp_ns):
+            self._hold(self._pending_states, stamp_ns, (q, dq))
 
     def _on_reference(self, msg: JointTrajectory) -> None:
         try:
@@ -121,10 +123,9 @@ class ControllerNode(Node):
         except (InputError, JointNameError, ValueError) as exc:
             self._reject(f'reference: {exc}')
             return
-        if not self._is_new(reference[0]):
-            return
-        self._reference = reference
-        self._maybe_step()
+        stamp_ns, sample = reference
+        if self._is_new(stamp_ns):
+            self._hold(self._pending_references, stamp_ns, sample)
 
     def _is_new(self, stamp_ns: int) -> bool:
         last = self._controller.last_stamp_ns
@@ -137,11 +138,21 @@ class ControllerNode(Node):
 
     # --- the step -------------------------------------------------------------------------
 
-    def _maybe_step(self) -> None:
-        if self._state is None or self._reference is None or self._state[0] != self._reference[0]:
-            return
-        stamp_ns, q, dq = self._state
-        sample = self._reference[1]
+    def _hold(self, pending: Dict[int, Any], stamp_ns: int, value: Any) -> None:
+        pending[stamp_ns] = value
+        if len(pending) > MAX_PENDING:
+            del pending[min(pending)]
+        if stamp_ns in self._pending_states and stamp_ns in self._pending_references:
+            q, dq = self._pending_states.pop(stamp_ns)
+            sample = self._pending_references.pop(stamp_ns)
+            # Older inputs can no longer be answered in order.
+            for stale in [s for s in self._pending_states if s < stamp_ns]:
+                del self._pending_states[stale]
+            for stale in [s for s in self._pending_references if s < stamp_ns]:
+                del self._pending_references[stale]
+            self._step(stamp_ns, q, dq, sample)
+
+    def _step(self, stamp_ns: int, q, dq, sample: ReferenceSample) -> None:
         out = self._controller.update(stamp_ns, q, dq, sample)
         alpha = self._controller.alpha  # the α̃ this step used
         if not all(math.isfinite(u) for u in out.effort):

@@ -138,3 +138,15 @@ def test_invalid_parameter_stops_start_up_naming_it(ros_context, overrides, name
     with pytest.raises(StartupError) as info:
         ControllerNode(context=ros_context, parameter_overrides=overrides)
     assert named in str(info.value)
+
+
+def test_state_ahead_of_its_reference_is_held(rig, executor, spin):
+    """A replayed bag may deliver state k+1 before reference k: both steps are answered."""
+    controller, harness = rig
+    harness.send_state(0)
+    harness.send_state(1_000_000)
+    harness.send_reference(0, CycloidTrajectory().sample(0.0))
+    assert spin(executor, lambda: len(harness.commands) == 1, timeout_sec=5.0)
+    harness.send_reference(1_000_000, CycloidTrajectory().sample(0.001))
+    assert spin(executor, lambda: len(harness.commands) == 2, timeout_sec=5.0)
+    assert [c.header.stamp.nanosec for c in harness.commands] == [0, 1_000_000]

@@ -1,0 +1,93 @@
+"""`ac_run` end to end: three node processes and the recorder, then the analysis.
+
+The bag it writes must open in independent readers (rosbags, mcap with CRCs), hold every
+message of the run, and replaying its states and references into a fresh controller must
+reproduce the recorded commands.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ac_analysis.run_data import load_run
+from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC, STACK_TOPICS
+from ac_experiment.run_cli import main as ac_run
+
+DURATION = 1.0
+STATES = int(DURATION * 1000) + 1
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp('bags')
+    assert ac_run(['--duration', str(DURATION), '--out', str(out), '--name', 'short']) == 0
+    return out / 'short'
+
+
+def test_bag_is_complete_and_analysed(recorded):
+    metrics = json.loads((recorded / 'metrics.json').read_text())['bags'][0]
+    assert metrics['counts'] == {'joint_states': STATES, 'reference': STATES, 'effort_command': STATES,
+                                 'controller_state': STATES}
+    assert all(v in (0, None) for v in metrics['missing'].values())
+    assert metrics['regression']['identical'] and metrics['regression']['steps_compared'] == STATES
+    assert all(j['max_bound_ratio'] < 1.0 for j in metrics['joints'])
+    assert -0.5 < metrics['assumption_w']['min'] <= metrics['assumption_w']['max']
+    png = (recorded / 'plot.png').read_bytes()
+    assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 20_000
+
+
+def test_independent_readers_accept_the_bag(recorded):
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([recorded]) as reader:
+        counts = {c.topic: 0 for c in reader.connections}
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            counts[connection.topic] += 1
+    assert set(STACK_TOPICS) - {'/diagnostics'} <= set(counts)
+    for topic in (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, '/ac/plant_truth', '/clock'):
+        assert counts[topic] == STATES, topic
+    assert counts['/diagnostics'] >= 1
+
+    mcap_file = next(recorded.glob('*.mcap'))
+    with open(mcap_file, 'rb') as f:
+        n = sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages())
+    assert n == sum(counts.values())
+
+
+def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(recorded, ros_context, executor, spin):
+    rclpy = pytest.importorskip('rclpy')
+    from sensor_msgs.msg import JointState
+    from ac_common.ros import LOOP_QOS, stamp_to_ns
+    from ac_controller.controller_node import ControllerNode
+
+    controller = ControllerNode(context=ros_context)
+    sink = rclpy.create_node('replay_sink', context=ros_context)
+    commands = {}
+    sink.create_subscription(JointState, EFFORT_COMMAND_TOPIC,
+                             lambda m: commands.__setitem__(stamp_to_ns(m.header.stamp),
+                                                            dict(zip(m.name, m.effort))), LOOP_QOS)
+    executor.add_node(controller)
+    executor.add_node(sink)
+    replay = subprocess.Popen([sys.executable, '-m', 'ac_bag.replay_node', str(recorded), '--rate', '4',
+                               '--topics', JOINT_STATES_TOPIC, REFERENCE_TOPIC, '--wait-for-subscribers'],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert spin(executor, lambda: len(commands) == STATES, timeout_sec=60.0), len(commands)
+    finally:
+        deadline = time.monotonic() + 30
+        while replay.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        out = replay.communicate(timeout=30)[0]
+    assert replay.returncode == 0, out
+    recorded_run = load_run(recorded)
+    replayed = np.array([[commands[s]['main_boom_joint'], commands[s]['aux_boom_joint']]
+                         for s in recorded_run.effort_command.stamp_ns])
+    assert np.array_equal(replayed, recorded_run.effort_command.columns['effort'])
