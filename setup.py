@@ -14,6 +14,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
     # rclpy and the message packages come from a ROS 2 Jazzy install, or on a bare
@@ -38,6 +40,7 @@ setup(
             'ac_replay = ac_bag.replay_node:main',
             'ac_analyze = ac_analysis.analyze:main',
             'ac_run = ac_experiment.run_cli:main',
+            'ac_experiment = ac_experiment.experiment_cli:main',
         ],
     },
 )

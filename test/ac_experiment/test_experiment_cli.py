@@ -1,0 +1,39 @@
+"""`ac_experiment run` on a short experiment, end to end: processes, bags, report."""
+
+import json
+
+from ac_experiment.experiment_cli import domain_ids, main
+
+
+def test_runner_writes_bags_metrics_report_and_figures(tmp_path, capsys):
+    assert main(['run', 'fig7_8', '--duration', '2', '--out', str(tmp_path), '--jobs', '2']) == 0
+    out_dir = tmp_path / 'fig7_8'
+    doc = json.loads((out_dir / 'metrics.json').read_text())
+    assert [r['run_id'] for r in doc['runs']] == ['fig7_8/adcbc', 'fig7_8/acbc']
+    for run in doc['runs']:
+        assert run['counts']['joint_states'] == 2001
+        assert run['regression']['identical']
+    claims = doc['claims']['fig7_8']
+    assert [c['check'] for c in claims] == ['inside_bound', 'leaves_bound', 'w_above']
+    # 2 s are not the paper's 60 s: the verdicts are whatever was measured, but ADCBC
+    # starts inside its bound and W is far from −1 this early.
+    assert claims[0]['passed'] and claims[2]['passed']
+    report = (out_dir / 'report.md').read_text()
+    assert report.count('| PASS |') + report.count('| FAIL |') == 3
+    for png in ('fig7.png', 'fig8a.png'):
+        assert (out_dir / png).read_bytes()[:4] == b'\x89PNG'
+        assert f'({png})' in report
+    for bag in ('fig7_8__adcbc', 'fig7_8__acbc'):
+        assert (out_dir / bag / 'metadata.yaml').is_file()
+    assert 'claims PASS' in capsys.readouterr().out
+
+
+def test_unknown_experiment_is_a_clear_error(tmp_path, capsys):
+    assert main(['run', 'fig42', '--out', str(tmp_path)]) == 2
+    assert 'fig42' in capsys.readouterr().err
+
+
+def test_parallel_runs_get_distinct_domains(monkeypatch):
+    monkeypatch.setenv('ROS_DOMAIN_ID', '17')
+    ids = domain_ids(10)
+    assert len(set(ids)) == 10 and 17 not in ids and all(1 <= d <= 100 for d in ids)
