@@ -16,11 +16,11 @@ from typing import Any, Dict, List, Mapping, Optional
 import yaml
 
 from ac_common.parameter_spec import ParameterValueError, resolve
+from ac_common.paths import share_path
 from ac_controller.parameters import CONTROLLER_SPECS
 from ac_sim.parameters import SIM_SPECS
 from ac_trajectory.parameters import TRAJECTORY_SPECS
 
-EXPERIMENTS_DIR = Path(__file__).resolve().parent.parent / 'config' / 'experiments'
 NODE_SPECS = {'ac_sim': SIM_SPECS, 'ac_trajectory': TRAJECTORY_SPECS, 'ac_controller': CONTROLLER_SPECS}
 # Parameters rclpy itself declares; a params file may set them.
 ROS_PARAMETERS = {'use_sim_time'}
@@ -60,11 +60,8 @@ class Experiment:
 
 
 def experiments_dir() -> Path:
-    """The checkout's config/experiments, or the installed share directory's."""
-    if EXPERIMENTS_DIR.is_dir():
-        return EXPERIMENTS_DIR
-    import sys
-    return Path(sys.prefix) / 'share' / 'ac_adcbc' / 'config' / 'experiments'
+    """config/experiments of the checkout or of the installed package."""
+    return share_path('config', 'experiments')
 
 
 def available() -> List[str]:

@@ -17,18 +17,8 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
+from ac_common.paths import share_path
 from ac_experiment.graph import GraphSpec, run_graph
-
-DEFAULT_PARAMS = Path(__file__).resolve().parent.parent / 'config' / 'sec52.yaml'
-
-
-def installed_params_file() -> Path:
-    """config/sec52.yaml from the checkout, or from the installed share directory."""
-    if DEFAULT_PARAMS.exists():
-        return DEFAULT_PARAMS
-    share = Path(sys.prefix) / 'share' / 'ac_adcbc' / 'config' / 'sec52.yaml'
-    return share
-
 
 def run_domain_id() -> int:
     """A domain for this run: ROS_DOMAIN_ID if set, else one derived from the pid."""
@@ -51,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
-    params_file = args.params_file or installed_params_file()
+    params_file = args.params_file or share_path('config', 'sec52.yaml')
     bag_dir = args.out / args.name
     if bag_dir.exists():
         if not args.overwrite:

@@ -16,7 +16,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 NODES = ('ac_sim', 'ac_trajectory', 'ac_controller')
-TOOLS = ('ac_record', 'ac_replay', 'ac_analyze')
+TOOLS = ('ac_record', 'ac_replay', 'ac_analyze', 'ac_run', 'ac_experiment')
 
 
 @pytest.fixture(scope='module')
@@ -58,6 +58,8 @@ def test_ament_index_resolves_the_package(workspace):
     assert Path(prefix) == workspace / 'install' / 'ac_adcbc'
     assert (Path(share) / 'package.xml').is_file()
     assert (Path(share) / 'config' / 'sec52.yaml').is_file()
+    assert (Path(share) / 'config' / 'experiments' / 'paper.yaml').is_file()
+    assert (Path(share) / 'launch' / 'ac_adcbc.launch.py').is_file()
     for exe in NODES + TOOLS:
         path = Path(prefix) / 'lib' / 'ac_adcbc' / exe
         assert path.is_file() and os.access(path, os.X_OK), path
