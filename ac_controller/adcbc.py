@@ -196,8 +196,14 @@ def constraint_based_effort(tr: Transformed, q: Vector2, dq: Vector2, alpha: Vec
     return ControlOutput(effort, alpha_rate, tr, (eps1, eps2), z, eta, tau1, tau2, tau3)
 
 
-class AdcbcLaw:
-    """u = τ1 + τ2 + τ3 on the diffeomorphism-transformed error (Eqs. 10–34)."""
+class LawBase:
+    """What every control law carries, whatever its type (ADCBC or a baseline).
+
+    model: the nominal model (superscript N); bound: the performance bound ϑ(t) (Eq. 8),
+    for the margin and the diagnostics even where the law does not use it; gains: the
+    constraint-based gains, whose `initial_adaptive_gain` `AdaptiveController` reads
+    (laws without adaptation return dα̃/dt = 0, so α̃ just stays there).
+    """
 
     def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
                  bound: PerformanceBound = PerformanceBound(),
@@ -208,12 +214,33 @@ class AdcbcLaw:
         self.model = model
         self.bound = bound
         self.gains = gains
+
+
+class ConstraintBasedLaw(LawBase):
+    """u = τ1 + τ2 (+ τ3) (Eqs. 21–34) in the coordinates `transform` maps the error to.
+
+    Subclasses choose `transform` (a function (t, q, q̇, P, bound) → Transformed) and
+    whether τ3 and the adaptive law are on (`robust`); nothing else differs.
+    """
+
+    transform = staticmethod(diffeomorphism)
+    robust = True
+
+    def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
+                 bound: PerformanceBound = PerformanceBound(),
+                 gains: ControllerGains = ControllerGains()):
+        super().__init__(model, bound, gains)
         self._q_inverse = gains.weight_inverse()
 
     def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
                  alpha: Vector3) -> ControlOutput:
-        tr = diffeomorphism(t, q, dq, ref, self.bound)
-        return constraint_based_effort(tr, q, dq, alpha, self.model, self.gains, self._q_inverse)
+        tr = self.transform(t, q, dq, ref, self.bound)
+        return constraint_based_effort(tr, q, dq, alpha, self.model, self.gains, self._q_inverse,
+                                       robust=self.robust)
+
+
+class AdcbcLaw(ConstraintBasedLaw):
+    """u = τ1 + τ2 + τ3 on the diffeomorphism-transformed error (Eqs. 10–34)."""
 
 
 class AdaptiveController:

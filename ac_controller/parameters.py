@@ -11,16 +11,26 @@ from typing import Any, List, Mapping
 
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError
 from ac_controller.adcbc import AdcbcLaw, ControllerGains
+from ac_controller.baselines import (START_CONFIGURATION_DEG, AcbcLaw, CbcLaw, LqrLaw, LqrWeights, PdGains,
+                                     PdGravityLaw, SlidingModeLaw, SmcGains)
 from ac_controller.performance_bound import PerformanceBound
 from ac_sim.parameters import crane_parameter_specs, crane_parameters
 
-CONTROLLER_TYPES = ('adcbc',)
+CONTROLLER_TYPES = ('adcbc', 'acbc', 'cbc', 'lqr', 'smc', 'pd_gravity')
+
+PD_DEFAULTS = PdGains()
+SMC_DEFAULTS = SmcGains()
+LQR_DEFAULTS = LqrWeights()
 
 # Gains a user may retune while the loop runs; everything else is fixed at start-up.
 RUNTIME_TUNABLE = ('servo_gain', 'kappa', 'adaptation_gain', 'adaptation_decay', 'phi')
 
 CONTROLLER_SPECS: List[ParameterSpec] = [
-    ParameterSpec('controller_type', 'adcbc', 'control law', choices=CONTROLLER_TYPES),
+    ParameterSpec('controller_type', 'adcbc',
+                  'control law: adcbc (the paper\'s), acbc (adaptive CBC on e, no diffeomorphism, Sec. 5.2), '
+                  'cbc (τ1 + τ2 only, Sec. 5.1), lqr, smc (sign, chatters) or pd_gravity; '
+                  'the constraint-based gains below serve adcbc, acbc and cbc',
+                  choices=CONTROLLER_TYPES),
     ParameterSpec('bound_initial_deg', (10.0, 8.0), 'ϑ0: performance bound at t = 0 [deg] (Eq. 8, Sec. 5)',
                   1e-9, 180.0),
     ParameterSpec('bound_final_deg', (2.0, 1.0), 'ϑ∞: performance bound as t → ∞ [deg] (Eq. 8, Sec. 5)',
@@ -38,6 +48,25 @@ CONTROLLER_SPECS: List[ParameterSpec] = [
     ParameterSpec('weight_matrix', (1.0, 0.0, 0.0, 1.0), 'Q, row-major, positive definite (Eqs. 23, 31)',
                   -1e12, 1e12),
     ParameterSpec('initial_adaptive_gain', (0.1, 0.1, 0.1), 'α̃(t0) > 0 (Eq. 34)', 1e-12, 1e12),
+    ParameterSpec('pd_stiffness', PD_DEFAULTS.stiffness,
+                  'pd_gravity: Kp of u = Gᴺ(q) − Kp e − Kd ė [N·m/rad]; default Mᴺ_ii ω² at q(0), ω = 2 rad/s',
+                  1e-9, 1e12),
+    ParameterSpec('pd_damping', PD_DEFAULTS.damping,
+                  'pd_gravity: Kd [N·m·s/rad]; default 2 Mᴺ_ii ω at q(0) (critically damped, ω = 2 rad/s)',
+                  1e-9, 1e12),
+    ParameterSpec('smc_surface_gain', SMC_DEFAULTS.surface_gain,
+                  'smc: Λ of the sliding surface s = ė + Λe [1/s]', 1e-9, 1e6),
+    ParameterSpec('smc_switching_gain', SMC_DEFAULTS.switching_gain,
+                  'smc: K of the switching term −Mᴺ K sign(s) [rad/s²]; must exceed the model\'s acceleration error',
+                  1e-9, 1e6),
+    ParameterSpec('lqr_state_weight', LQR_DEFAULTS.state_weight,
+                  'lqr: diagonal of Q for (e1, e2, ė1, ė2) [1/rad², s²/rad²]; default (1, 1, 2/ω², 2/ω²)',
+                  0.0, 1e12),
+    ParameterSpec('lqr_input_weight', LQR_DEFAULTS.input_weight,
+                  'lqr: diagonal of R [1/(N·m)²]; default 1/(Mᴺ_ii ω²)² at q(0), ω = 2 rad/s', 1e-30, 1e12),
+    ParameterSpec('lqr_linearization_deg', START_CONFIGURATION_DEG,
+                  'lqr: q_lin where the model is linearised and gravity held [deg]; default P(0) of Sec. 5',
+                  -360.0, 360.0),
     ParameterSpec('margin_warning', 0.1,
                   '/diagnostics is WARN when 1 − max|e_i|/ϑ_i falls below this', 0.0, 1.0),
 ] + crane_parameter_specs('nominal model the controller uses')
@@ -69,6 +98,40 @@ def build_gains(values: Mapping[str, Any]) -> ControllerGains:
     return gains
 
 
+def build_pd(values: Mapping[str, Any]) -> PdGains:
+    return PdGains(tuple(values['pd_stiffness']), tuple(values['pd_damping']))
+
+
+def build_smc(values: Mapping[str, Any]) -> SmcGains:
+    return SmcGains(tuple(values['smc_surface_gain']), tuple(values['smc_switching_gain']))
+
+
+def build_lqr(values: Mapping[str, Any]) -> LqrWeights:
+    return LqrWeights(tuple(values['lqr_state_weight']), tuple(values['lqr_input_weight']),
+                      tuple(math.radians(v) for v in values['lqr_linearization_deg']))
+
+
+# controller_type → (law class, builder of its own gains or None); every law also takes the
+# nominal model, the bound and the constraint-based gains.
+LAWS = {
+    'adcbc': (AdcbcLaw, None),
+    'acbc': (AcbcLaw, None),
+    'cbc': (CbcLaw, None),
+    'lqr': (LqrLaw, build_lqr),
+    'smc': (SlidingModeLaw, build_smc),
+    'pd_gravity': (PdGravityLaw, build_pd),
+}
+
+
 def build_law(values: Mapping[str, Any]):
-    """The control law the parameters describe (only ADCBC so far)."""
-    return AdcbcLaw(crane_parameters(values), build_bound(values), build_gains(values))
+    """The control law the parameters describe (`controller_type` picks it)."""
+    kind = values['controller_type']
+    if kind not in LAWS:
+        raise ParameterValueError(
+            f"parameter 'controller_type' = {kind!r} must be one of: {', '.join(CONTROLLER_TYPES)}")
+    law_class, own_gains = LAWS[kind]
+    args = (crane_parameters(values), build_bound(values), build_gains(values))
+    try:
+        return law_class(*args) if own_gains is None else law_class(*args, own_gains(values))
+    except ValueError as exc:  # the message names the parameter
+        raise ParameterValueError(str(exc)) from None

@@ -112,7 +112,7 @@ def test_build_gains_rejects(name, value):
 
 
 @pytest.mark.parametrize('name,value', [('weight_matrix', (1.0, 0.0, 0.0, 1.0, 0.0)), ('servo_gain', (5.0,)),
-                                        ('kappa', math.nan), ('phi', -1.0), ('controller_type', 'lqr')])
+                                        ('kappa', math.nan), ('phi', -1.0), ('controller_type', 'pid')])
 def test_resolve_rejects_bad_controller_values(name, value):
     with pytest.raises(ParameterValueError, match=name):
         resolve(CONTROLLER_SPECS, {name: value})
