@@ -10,7 +10,7 @@ What it matches in rosbag2 Jazzy (`rosbag2_transport::Recorder`):
 - A topic is subscribed once a publisher appears in the graph; its type comes from the
   graph.  The request adapts to the offers (`Rosbag2QoS::adapt_request_to_offers`):
   reliable if every publisher is, transient_local if every publisher is (so the history a
-  LOOP_QOS publisher keeps for late joiners is recorded too), else best effort / volatile.
+  loop publisher keeps for late joiners is recorded too), else best effort / volatile.
   The queue is deep (KEEP_LAST 20000) so nothing is dropped while matched.  The offers
   stored for a topic are those of the publishers present when it was subscribed.
   `--all` skips hidden topics (a path element starting with `_`), as rosbag2 does.

@@ -18,15 +18,23 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError, check_value
 
-# The lockstep loop: nothing may be lost (reliable), and a peer that matches late must
-# still receive the state the loop waits on (transient local keeps the last samples for
-# late joiners).  The depth is what an out-of-loop subscriber such as a recorder may lag
-# behind, or how late it may match and still get the run from its start: 10 s at 1 kHz.
+# Every topic the nodes publish per step.  Reliable: nothing may be lost.  Transient local
+# and deep: an observer (a recorder, a test) that matches late, or falls behind, still
+# gets the run from its start (10 s at 1 kHz).
 LOOP_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+# What the loop's own nodes subscribe with: live samples only.  A node that joins late or
+# is restarted mid-run must not answer the history; the plant sends it the pending state
+# anew when it matches (`ac_sim`), and the trajectory answers that tick again.
+LOOP_INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
 )
 
 # /diagnostics follows the ROS convention (diagnostic_updater): reliable, volatile.

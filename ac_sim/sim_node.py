@@ -7,8 +7,12 @@ Lockstep protocol (issue #2):
   with that effort held and publish /clock and /joint_states for t_{k+1};
 - after t_N = duration, stop.
 
-The loop topics are reliable and transient-local, so a peer that matches late (for
-example the trajectory node) still receives the pending state: no start order deadlocks.
+Every topic is reliable, transient local and deep, so observers (a recorder) get the whole
+run even when they match late.  The loop's own nodes subscribe to live samples only, and
+the plant sends the pending state again when a subscriber matched while the loop has been
+waiting for STALL_RESEND_SEC, so
+a late or restarted peer answers exactly the pending step: no start order deadlocks, and
+no history is answered twice.
 /ac/plant_truth carries, per state, the true parameters and true M(q) (what only the
 plant knows; analysis needs them for Assumption 1's W, Eqs. 24–27).
 JointState.effort carries the torque applied over the step that led to the state
@@ -18,10 +22,12 @@ JointState.effort carries the torque applied over the step that led to the state
 from __future__ import annotations
 
 import math
+import time
 from typing import Optional
 
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -31,12 +37,14 @@ from sensor_msgs.msg import JointState
 from ac_common.interface import (CLOCK_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
                                  PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC, JointNameError, joint_indices, pick)
 from ac_common.parameter_spec import ParameterValueError
-from ac_common.ros import LOOP_QOS, StartupError, declare_parameters, ns_to_stamp, run_node, stamp_to_ns
+from ac_common.ros import (LOOP_INPUT_QOS, LOOP_QOS, StartupError, declare_parameters,
+                           ns_to_stamp, run_node, stamp_to_ns)
 from ac_sim.closed_loop import step_count
 from ac_sim.parameters import SIM_SPECS, build_plant
 
 NODE_NAME = 'ac_sim'
-PROGRESS_PERIOD_NS = 5_000_000_000  # a progress line every 5 simulated seconds
+PROGRESS_PERIOD_NS = 5_000_000_000
+STALL_RESEND_SEC = 0.25  # wall time the loop waits before a newly matched peer is sent the pending state  # a progress line every 5 simulated seconds
 
 
 class CraneSimNode(Node):
@@ -58,18 +66,26 @@ class CraneSimNode(Node):
             raise StartupError(f"parameter 'duration' = {values['duration']!r} is shorter than one step "
                                f"(dt = {values['dt']!r} s)")
 
-        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, LOOP_QOS)
-        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
+        # A peer that matches while the loop waits (a late trajectory node, a restarted
+        # controller) subscribes to live samples only: send it the pending state anew.
+        resend = PublisherEventCallbacks(matched=self._on_subscriber_matched)
+        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, LOOP_QOS, event_callbacks=resend)
+        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS, event_callbacks=resend)
         self._truth_pub = self.create_publisher(DiagnosticArray, PLANT_TRUTH_TOPIC, LOOP_QOS)
         self._command_sub = self.create_subscription(
-            JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_QOS)
+            JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_INPUT_QOS)
         self._last_effort = (0.0, 0.0)
         self._started = False
         self.finished = False
         self.rejected_commands = 0
+        self.resent_states = 0
+        self._matched_since_publish = False
+        self._published_at = time.monotonic()
         # Sim time does not run before the first /clock, so peers are polled on the wall clock.
         self._start_timer = self.create_timer(
             0.02, self._try_start, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._resend_timer = self.create_timer(
+            STALL_RESEND_SEC / 2, self._resend_if_stalled, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'waiting for a controller on {JOINT_STATES_TOPIC} and {EFFORT_COMMAND_TOPIC}; '
             f'then {self._final_step} steps of {self._plant.dt_ns} ns')
@@ -86,6 +102,20 @@ class CraneSimNode(Node):
         self._started = True
         self.get_logger().info('controller matched; starting the lockstep loop')
         self._publish_state()
+
+    def _on_subscriber_matched(self, status) -> None:
+        if status.current_count_change > 0:
+            self._matched_since_publish = True
+
+    def _resend_if_stalled(self) -> None:
+        # Only a loop that has waited a while, with a subscriber new since the pending state
+        # went out, is sent it again: a normal run never repeats a state.
+        if (self._started and not self.finished and self._matched_since_publish
+                and time.monotonic() - self._published_at >= STALL_RESEND_SEC):
+            self.resent_states += 1
+            self.get_logger().info(f'a peer matched while the loop waited: sending the state at '
+                                   f'{self._plant.stamp_ns} ns again')
+            self._publish_state()
 
     def _on_command(self, msg: JointState) -> None:
         if not self._started or self.finished:
@@ -118,6 +148,8 @@ class CraneSimNode(Node):
         self.get_logger().warning(f'rejected {why}', throttle_duration_sec=1.0)
 
     def _publish_state(self) -> None:
+        self._matched_since_publish = False
+        self._published_at = time.monotonic()
         stamp_ns = self._plant.stamp_ns
         clock = ClockMsg()
         ns_to_stamp(stamp_ns, clock.clock)

@@ -2,8 +2,9 @@
 
 Each /ac/reference message is stamped with the tick it answers and carries one point with
 the positions, velocities and accelerations of P at that time.  The tick's own value is
-used, not the node clock, so the reference is a function of the stamp alone.  A tick that
-is not newer than the last one (a transient-local replay after a re-match) is ignored.
+used, not the node clock, so the reference is a function of the stamp alone.  A tick older
+than the last one is ignored; the same tick again (the pending one, delivered anew to a
+restarted controller's peers) is answered again.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ac_common.interface import CLOCK_TOPIC, JOINT_NAMES, REFERENCE_TOPIC
 from ac_common.parameter_spec import ParameterValueError
-from ac_common.ros import LOOP_QOS, StartupError, declare_parameters, run_node, stamp_to_ns
+from ac_common.ros import (LOOP_INPUT_QOS, LOOP_QOS, StartupError, declare_parameters, run_node,
+                           stamp_to_ns)
 from ac_sim.crane_model import stamp_seconds
 from ac_trajectory.parameters import TRAJECTORY_SPECS, build_trajectory
 
@@ -37,11 +39,11 @@ class TrajectoryNode(Node):
             raise StartupError(str(exc)) from None
         self._last_stamp_ns: Optional[int] = None
         self._pub = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, LOOP_QOS)
-        self._sub = self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, LOOP_QOS)
+        self._sub = self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, LOOP_INPUT_QOS)
 
     def _on_clock(self, msg: ClockMsg) -> None:
         stamp_ns = stamp_to_ns(msg.clock)
-        if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
+        if self._last_stamp_ns is not None and stamp_ns < self._last_stamp_ns:
             return
         self._last_stamp_ns = stamp_ns
         sample = self._trajectory.sample(stamp_seconds(stamp_ns))

@@ -1,0 +1,103 @@
+"""Peers that join late or are restarted mid-run: the lockstep loop waits and resumes.
+
+The plant sends the pending state again when a subscriber matched while the loop waited,
+and the loop's nodes subscribe to live samples only, so a restarted controller answers
+exactly the pending step, with α̃ restarting from α̃(t0).  That makes a restarted run a
+known function of its restart step: the tests compare it with the offline loop with the
+controller replaced at that step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ac_controller.adcbc import AdaptiveController, AdcbcLaw
+from ac_sim.closed_loop import Scenario, run_closed_loop
+from ac_sim.crane_model import CranePlant, make_profile, stamp_seconds
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC  # noqa: E402
+from ac_common.ros import LOOP_QOS, stamp_to_ns  # noqa: E402
+from ac_controller.controller_node import ControllerNode  # noqa: E402
+from ac_sim.sim_node import CraneSimNode  # noqa: E402
+from ac_trajectory.trajectory_node import TrajectoryNode  # noqa: E402
+
+
+def offline_with_controller_restart(scenario: Scenario, restart_step: int) -> np.ndarray:
+    """Joint positions of the offline loop whose controller is replaced at `restart_step`."""
+    plant = CranePlant(make_profile(scenario.uncertainty_profile, scenario.plant), scenario.dt_ns,
+                       scenario.initial_state)
+    controller = AdaptiveController(AdcbcLaw())
+    positions = []
+    for k in range(scenario.step_count + 1):
+        s = plant.state
+        positions.append((s.q1, s.q2))
+        if k == scenario.step_count:
+            break
+        if k == restart_step:
+            controller = AdaptiveController(AdcbcLaw())
+        sample = scenario.trajectory.sample(stamp_seconds(plant.stamp_ns))
+        out = controller.update(plant.stamp_ns, (s.q1, s.q2), (s.dq1, s.dq2), sample)
+        plant.step(*out.effort)
+    return np.array(positions)
+
+
+class Watch:
+    def __init__(self, context):
+        self.node = rclpy.create_node('restart_watch', context=context)
+        self.states, self.commands = {}, []
+        self.node.create_subscription(JointState, JOINT_STATES_TOPIC,
+                                      lambda m: self.states.setdefault(stamp_to_ns(m.header.stamp),
+                                                                       tuple(m.position)), LOOP_QOS)
+        self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC,
+                                      lambda m: self.commands.append(stamp_to_ns(m.header.stamp)), LOOP_QOS)
+
+
+def test_trajectory_node_joining_late_is_sent_the_pending_tick(ros_context, executor, spin):
+    watch = Watch(ros_context)
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.5)])
+    controller = ControllerNode(context=ros_context)
+    for node in (watch.node, sim, controller):
+        executor.add_node(node)
+    assert spin(executor, lambda: 0 in watch.states, timeout_sec=10.0)
+    assert not spin(executor, lambda: sim.step_index > 0, timeout_sec=0.6)  # no reference, no step
+    executor.add_node(TrajectoryNode(context=ros_context))
+    assert spin(executor, lambda: sim.finished and len(watch.states) == 501, timeout_sec=30.0)
+    assert sim.resent_states >= 1
+    offline = run_closed_loop(Scenario(duration=0.5), AdcbcLaw())
+    assert sorted(watch.states) == list(offline.stamp_ns)
+    assert np.max(np.abs(np.array([watch.states[s] for s in sorted(watch.states)]) - offline.position)) <= 1e-9
+
+
+def test_controller_restarted_mid_run_resumes_the_loop(ros_context, executor, spin):
+    duration = 1.0
+    watch = Watch(ros_context)
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    trajectory = TrajectoryNode(context=ros_context)
+    controller = ControllerNode(context=ros_context)
+    for node in (watch.node, sim, trajectory, controller):
+        executor.add_node(node)
+    assert spin(executor, lambda: sim.step_index >= 300, timeout_sec=30.0)
+    executor.remove_node(controller)
+    controller.destroy_node()
+    stalled_at = sim.step_index
+    assert not spin(executor, lambda: sim.step_index > stalled_at + 1, timeout_sec=0.6)
+    answered_before = len(watch.commands)
+    executor.add_node(ControllerNode(context=ros_context))
+    assert spin(executor, lambda: sim.finished, timeout_sec=30.0), sim.step_index
+    assert spin(executor, lambda: len(watch.states) == 1001, timeout_sec=5.0)
+
+    # The new controller's first answer is the step it restarted at.
+    restart_stamp = watch.commands[answered_before]
+    restart_step = restart_stamp // 1_000_000
+    assert restart_step in (stalled_at, stalled_at + 1)
+    expected = offline_with_controller_restart(Scenario(duration=duration), restart_step)
+    got = np.array([watch.states[s] for s in sorted(watch.states)])
+    assert np.max(np.abs(got - expected)) <= 1e-9
+    # And it differs from the uninterrupted run: α̃ really restarted from α̃(t0).
+    assert np.max(np.abs(got - run_closed_loop(Scenario(duration=duration), AdcbcLaw()).position)) > 1e-12
