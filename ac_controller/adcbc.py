@@ -128,6 +128,8 @@ class ControlOutput:
     tau1: Vector2
     tau2: Vector2
     tau3: Vector2
+    fallback_active: bool = False  # the fall-back law produced this output (`safety`)
+    saturated: bool = False  # effort was clipped to the limits (`safety`)
 
     @property
     def margin(self) -> float:

@@ -101,7 +101,10 @@ class ControllerNode(Node):
         self.steps = 0
         self._rejected_since_report = 0
         self._last_rejection = ''
-        self._bound_left_at: Optional[float] = None
+        self._bound_event: Optional[str] = None  # why the bound is broken, since the last report
+        self._fallback_active = False
+        self._fallback_steps = 0
+        self._saturated_steps = 0
         self._min_margin = math.inf
         self._next_report_ns = 0
 
@@ -175,7 +178,7 @@ class ControllerNode(Node):
         return Time(sec=sec, nanosec=nanosec)
 
     def _level(self, out: ControlOutput) -> bytes:
-        if not out.transformed.inside_bound:
+        if not out.transformed.inside_bound or out.fallback_active:
             return DiagnosticStatus.ERROR
         if out.margin < self._margin_warning:
             return DiagnosticStatus.WARN
@@ -194,26 +197,51 @@ class ControllerNode(Node):
         self._state_pub.publish(msg)
 
     def _track_health(self, stamp_ns: int, out: ControlOutput) -> None:
+        t = stamp_ns / NANOSECONDS_PER_SECOND
+        tr = out.transformed
         self._min_margin = min(self._min_margin, out.margin)
-        if not out.transformed.inside_bound and self._bound_left_at is None:
-            self._bound_left_at = stamp_ns / NANOSECONDS_PER_SECOND
-            self.get_logger().error(
-                f'tracking error left the performance bound at t = {self._bound_left_at:.3f} s '
-                f'(e = {out.transformed.error!r} rad, ϑ = {out.transformed.bound!r} rad)')
+        if not tr.inside_bound:
+            outside = [f'{JOINT_NAMES[i]} |e| = {abs(tr.error[i]):.4g} rad ≥ ϑ = {tr.bound[i]:.4g} rad'
+                       for i in range(2) if abs(tr.error[i]) >= tr.bound[i]]
+            if self.steps == 1:
+                event = (f'the error starts outside the bound ({"; ".join(outside)}): parameter '
+                         f"'bound_initial_deg' must exceed |q(0) − P(0)|; the DDCP cannot hold")
+            else:
+                event = f'tracking error left the performance bound at t = {t:.3f} s ({"; ".join(outside)})'
+            if self._bound_event is None:
+                self.get_logger().error(event)
+            self._bound_event = self._bound_event or event
+        if out.fallback_active != self._fallback_active:
+            self._fallback_active = out.fallback_active
+            if out.fallback_active:
+                self.get_logger().error(f'fall-back law (PD + gravity) in control from t = {t:.3f} s: '
+                                        f'margin to the bound {out.margin:.3f}')
+            else:
+                self.get_logger().warning(f'{self._controller_type} back in control at t = {t:.3f} s')
+        self._fallback_steps += out.fallback_active
+        self._saturated_steps += out.saturated
         if stamp_ns >= self._next_report_ns:
             self._next_report_ns = (stamp_ns // NANOSECONDS_PER_SECOND + 1) * NANOSECONDS_PER_SECOND
             self._publish_health(stamp_ns)
 
     def _publish_health(self, stamp_ns: int) -> None:
+        """The once-per-simulated-second summary of what happened since the last one."""
         status = DiagnosticStatus()
         status.name = f'{self.get_name()}: {self._controller_type}'
         status.hardware_id = 'crane'
-        if self._bound_left_at is not None:
+        problems = []
+        if self._bound_event is not None:
+            problems.append(self._bound_event)
+        if self._fallback_steps:
+            problems.append(f'fall-back law in control for {self._fallback_steps} steps')
+        if self._rejected_since_report:
+            problems.append(f'{self._rejected_since_report} inputs rejected; last: {self._last_rejection}')
+        if problems:
             status.level = DiagnosticStatus.ERROR
-            status.message = f'tracking error left the performance bound at t = {self._bound_left_at:.3f} s'
-        elif self._rejected_since_report:
-            status.level = DiagnosticStatus.ERROR
-            status.message = f'{self._rejected_since_report} inputs rejected; last: {self._last_rejection}'
+            status.message = '; '.join(problems)
+        elif self._saturated_steps:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'effort saturated for {self._saturated_steps} steps'
         elif self._min_margin < self._margin_warning:
             status.level = DiagnosticStatus.WARN
             status.message = f'margin to the bound down to {self._min_margin:.3f}'
@@ -222,12 +250,16 @@ class ControllerNode(Node):
             status.message = 'tracking inside the bound'
         status.values = [KeyValue(key='steps', value=str(self.steps)),
                          KeyValue(key='min_margin', value=repr(self._min_margin)),
-                         KeyValue(key='rejected_inputs', value=str(self._rejected_since_report))]
+                         KeyValue(key='rejected_inputs', value=str(self._rejected_since_report)),
+                         KeyValue(key='fallback_steps', value=str(self._fallback_steps)),
+                         KeyValue(key='saturated_steps', value=str(self._saturated_steps))]
         msg = DiagnosticArray()
         msg.header.stamp = self._state_header(stamp_ns)
         msg.status = [status]
         self._diag_pub.publish(msg)
         self._rejected_since_report = 0
+        self._fallback_steps = self._saturated_steps = 0
+        self._bound_event = None
         self._min_margin = math.inf
 
     # --- runtime parameters ---------------------------------------------------------------

@@ -14,6 +14,7 @@ from ac_controller.adcbc import AdcbcLaw, ControllerGains
 from ac_controller.baselines import (START_CONFIGURATION_DEG, AcbcLaw, CbcLaw, LqrLaw, LqrWeights, PdGains,
                                      PdGravityLaw, SlidingModeLaw, SmcGains)
 from ac_controller.performance_bound import PerformanceBound
+from ac_controller.safety import GuardedLaw, SafetyLimits
 from ac_sim.parameters import crane_parameter_specs, crane_parameters
 
 CONTROLLER_TYPES = ('adcbc', 'acbc', 'cbc', 'lqr', 'smc', 'pd_gravity')
@@ -67,6 +68,14 @@ CONTROLLER_SPECS: List[ParameterSpec] = [
     ParameterSpec('lqr_linearization_deg', START_CONFIGURATION_DEG,
                   'lqr: q_lin where the model is linearised and gravity held [deg]; default P(0) of Sec. 5',
                   -360.0, 360.0),
+    ParameterSpec('effort_limit', SafetyLimits().effort_limit,
+                  'commands are clipped to ± this [N·m]; default ≈ 5× the largest torque of Sec. 5.2',
+                  1e-9, 1e12),
+    ParameterSpec('fallback_enter_ratio', SafetyLimits().enter_ratio,
+                  'adcbc/cbc: PD+gravity takes over when max|e_i|/ϑ_i reaches this (the diffeomorphism '
+                  'is undefined at 1)', 1e-6, 1.0),
+    ParameterSpec('fallback_exit_ratio', SafetyLimits().exit_ratio,
+                  'adcbc/cbc: control returns to the law once max|e_i|/ϑ_i is below this', 1e-6, 1.0),
     ParameterSpec('margin_warning', 0.1,
                   '/diagnostics is WARN when 1 − max|e_i|/ϑ_i falls below this', 0.0, 1.0),
 ] + crane_parameter_specs('nominal model the controller uses')
@@ -123,8 +132,12 @@ LAWS = {
 }
 
 
+# The laws whose transform is undefined on the bound; the guard hands them to the fall-back.
+DIFFEOMORPHISM_LAWS = ('adcbc', 'cbc')
+
+
 def build_law(values: Mapping[str, Any]):
-    """The control law the parameters describe (`controller_type` picks it)."""
+    """The law the parameters describe (`controller_type` picks it), inside its `GuardedLaw`."""
     kind = values['controller_type']
     if kind not in LAWS:
         raise ParameterValueError(
@@ -132,6 +145,10 @@ def build_law(values: Mapping[str, Any]):
     law_class, own_gains = LAWS[kind]
     args = (crane_parameters(values), build_bound(values), build_gains(values))
     try:
-        return law_class(*args) if own_gains is None else law_class(*args, own_gains(values))
+        law = law_class(*args) if own_gains is None else law_class(*args, own_gains(values))
+        limits = SafetyLimits(tuple(values['effort_limit']), values['fallback_enter_ratio'],
+                              values['fallback_exit_ratio'])
+        return GuardedLaw(law, PdGravityLaw(*args, build_pd(values)), limits,
+                          guard_bound=kind in DIFFEOMORPHISM_LAWS)
     except ValueError as exc:  # the message names the parameter
         raise ParameterValueError(str(exc)) from None

@@ -24,6 +24,8 @@ STATE_KEYS: Tuple[str, ...] = (
     'Z', 'eta',  # Eqs. 28, 33
     'u_1', 'u_2',  # Eq. 30 [N·m]
     'inside_bound',  # 1.0 while every |e_i| < ϑ_i, else 0.0
+    'fallback',  # 1.0 when the fall-back law produced u (`safety`)
+    'saturated',  # 1.0 when u was clipped to the effort limits
 )
 
 
@@ -42,6 +44,8 @@ def state_values(out: ControlOutput, alpha) -> List[Tuple[str, str]]:
         out.uncertainty_bound, out.eta,
         out.effort[0], out.effort[1],
         1.0 if tr.inside_bound else 0.0,
+        1.0 if out.fallback_active else 0.0,
+        1.0 if out.saturated else 0.0,
     )
     return [(k, repr(float(v))) for k, v in zip(STATE_KEYS, values)]
 

@@ -9,6 +9,7 @@ starts, so a typo fails at once with the parameter's name, not after minutes of 
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
@@ -19,7 +20,7 @@ from ac_common.parameter_spec import ParameterValueError, resolve
 from ac_common.paths import share_path
 from ac_controller.parameters import CONTROLLER_SPECS
 from ac_sim.parameters import SIM_SPECS
-from ac_trajectory.parameters import TRAJECTORY_SPECS
+from ac_trajectory.parameters import TRAJECTORY_SPECS, build_trajectory
 
 NODE_SPECS = {'ac_sim': SIM_SPECS, 'ac_trajectory': TRAJECTORY_SPECS, 'ac_controller': CONTROLLER_SPECS}
 # Parameters rclpy itself declares; a params file may set them.
@@ -147,8 +148,32 @@ def _run(path: Path, experiment: str, base: Mapping[str, Dict[str, Any]], entry:
             resolve(NODE_SPECS[node], {k: v for k, v in values.items() if k not in ROS_PARAMETERS})
         except ParameterValueError as exc:
             raise ExperimentError(f'{path}: run {entry["name"]!r}, node {node}: {exc}') from None
+    try:
+        check_initial_error(params)
+    except ExperimentError as exc:
+        raise ExperimentError(f'{path}: run {entry["name"]!r}: {exc}') from None
     run_id = f'{experiment}/{entry["name"]}'
     return Run(run_id, str(entry.get('label', entry['name'])), experiment, params)
+
+
+def check_initial_error(params: Mapping[str, Mapping[str, Any]]) -> None:
+    """ϑ0 must exceed |e(0)| = |q(0) − P(0)|, or the DDCP (Eq. 9) is broken before the start.
+
+    Only the whole graph knows both sides (the plant's q(0), the trajectory's P(0), the
+    controller's ϑ0), so this is checked where a run is put together.
+    """
+    sim = resolve(SIM_SPECS, {k: v for k, v in params.get('ac_sim', {}).items() if k not in ROS_PARAMETERS})
+    trajectory = build_trajectory(resolve(TRAJECTORY_SPECS, {k: v for k, v in params.get('ac_trajectory', {}).items()
+                                                           if k not in ROS_PARAMETERS}))
+    controller = resolve(CONTROLLER_SPECS, {k: v for k, v in params.get('ac_controller', {}).items()
+                                            if k not in ROS_PARAMETERS})
+    reference = trajectory.sample(0.0).position
+    for i in range(2):
+        error_deg = abs(sim['initial_position_deg'][i] - math.degrees(reference[i]))
+        if error_deg >= controller['bound_initial_deg'][i]:
+            raise ExperimentError(
+                f"parameter 'bound_initial_deg'[{i}] = {controller['bound_initial_deg'][i]!r} must exceed "
+                f'|q(0) − P(0)| = {error_deg:.6g}° of joint {i + 1}: the bound is left before the start')
 
 
 CLAIM_FIELDS = {

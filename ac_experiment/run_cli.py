@@ -15,10 +15,19 @@ import os
 import shutil
 import sys
 from pathlib import Path
-from typing import List, Optional
+from typing import Any, Dict, List, Optional
 
+import yaml
+
+from ac_common.parameter_spec import ParameterValueError, node_parameters
 from ac_common.paths import share_path
+from ac_experiment.experiments import NODE_SPECS, ExperimentError, check_initial_error
 from ac_experiment.graph import GraphSpec, run_graph
+
+def _params_of(params_file: Path) -> Dict[str, Dict[str, Any]]:
+    data = yaml.safe_load(Path(params_file).read_text()) or {}
+    return {node: node_parameters(data, node) for node in NODE_SPECS}
+
 
 def run_domain_id() -> int:
     """A domain for this run: ROS_DOMAIN_ID if set, else one derived from the pid."""
@@ -48,6 +57,11 @@ def main(argv: Optional[List[str]] = None) -> int:
             print(f'ac_run: {bag_dir} exists; choose another --name or pass --overwrite', file=sys.stderr)
             return 2
         shutil.rmtree(bag_dir)
+    try:
+        check_initial_error(_params_of(params_file))
+    except (ExperimentError, ParameterValueError, OSError) as exc:
+        print(f'ac_run: {params_file}: {exc}', file=sys.stderr)
+        return 2
     args.out.mkdir(parents=True, exist_ok=True)
     overrides = {'ac_sim': {'duration': args.duration}} if args.duration else {}
     domain = run_domain_id()

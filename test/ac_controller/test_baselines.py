@@ -21,6 +21,7 @@ from ac_controller.adcbc import AdaptiveController, AdcbcLaw, ControllerGains, d
 from ac_controller.baselines import (DESIGN_FREQUENCY, START_CONFIGURATION_DEG, AcbcLaw, CbcLaw, LqrLaw,
                                      LqrWeights, PdGains, PdGravityLaw, SlidingModeLaw, SmcGains,
                                      gravity_jacobian, identity_transform, linearized_model, sign)
+from ac_controller.safety import GuardedLaw
 from ac_controller.parameters import CONTROLLER_SPECS, CONTROLLER_TYPES, build_law
 from ac_controller.performance_bound import PerformanceBound
 from ac_controller.state_fields import STATE_KEYS, parse_state_values, state_values
@@ -36,8 +37,13 @@ LAW_CLASSES = {'adcbc': AdcbcLaw, 'acbc': AcbcLaw, 'cbc': CbcLaw, 'lqr': LqrLaw,
                'pd_gravity': PdGravityLaw}
 
 
-def law_of(kind: str, **overrides):
+def guarded_law_of(kind: str, **overrides):
     return build_law(resolve(CONTROLLER_SPECS, dict(overrides, controller_type=kind)))
+
+
+def law_of(kind: str, **overrides):
+    """The law itself, without the safety layer (tested in test_safety.py)."""
+    return guarded_law_of(kind, **overrides).law
 
 
 def m_matrix(q2: float) -> np.ndarray:
@@ -63,8 +69,8 @@ def random_states(seed: int, count: int = 30, ratio: float = 0.95, speed: float 
 @pytest.mark.parametrize('kind', CONTROLLER_TYPES)
 def test_build_law_dispatches_on_controller_type(kind):
     """controller_type picks the law; each carries the model, the bound and the gains."""
-    law = law_of(kind)
-    assert type(law) is LAW_CLASSES[kind]
+    law = guarded_law_of(kind)
+    assert isinstance(law, GuardedLaw) and type(law.law) is LAW_CLASSES[kind]
     assert law.model == NOMINAL_PARAMETERS and law.gains == GAINS
     for field in ('initial', 'final', 'decay_rate'):
         assert getattr(law.bound, field) == pytest.approx(getattr(BOUND, field), rel=1e-15)

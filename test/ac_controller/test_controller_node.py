@@ -150,3 +150,23 @@ def test_state_ahead_of_its_reference_is_held(rig, executor, spin):
     harness.send_reference(1_000_000, CycloidTrajectory().sample(0.001))
     assert spin(executor, lambda: len(harness.commands) == 2, timeout_sec=5.0)
     assert [c.header.stamp.nanosec for c in harness.commands] == [0, 1_000_000]
+
+
+def test_error_outside_the_bound_from_the_start_is_an_error_naming_the_parameter(rig, executor, spin):
+    """|e(0)| ≥ ϑ0: the controller still commands finite efforts (the fall-back law) and
+    /diagnostics says ERROR, naming bound_initial_deg."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from ac_common.interface import DIAGNOSTICS_TOPIC
+    from ac_common.ros import DIAGNOSTICS_QOS
+    controller, harness = rig
+    reports = []
+    harness.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, reports.append, DIAGNOSTICS_QOS)
+    sample = CycloidTrajectory().sample(0.0)
+    far = (sample.position[0] + math.radians(12.0), sample.position[1])  # ϑ10 = 10°
+    harness.send_reference(0, sample)
+    harness.send_state(0, q=far, dq=(0.0, 0.0))
+    assert spin(executor, lambda: harness.commands and reports, timeout_sec=5.0)
+    assert all(math.isfinite(u) for u in harness.commands[0].effort)
+    status = reports[0].status[0]
+    assert status.level == DiagnosticStatus.ERROR
+    assert 'bound_initial_deg' in status.message and 'main_boom_joint' in status.message

@@ -31,6 +31,8 @@ def test_shipped_experiments_load_with_checked_parameters():
     ({'runs': [{'name': 'a'}], 'figures': [{'kind': 'pie', 'runs': ['a'], 'file': 'x.png'}]}, 'kind'),
     ({'include': ['broken']}, 'includes itself'),
     ({}, 'no runs'),
+    ({'runs': [{'name': 'a', 'parameters': {'ac_sim': {'initial_position_deg': [16.0, 118.0]}}}]},
+     'bound_initial_deg'),
 ])
 def test_broken_experiment_is_refused_with_the_reason(tmp_path, doc, says):
     path = tmp_path / 'broken.yaml'
