@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Set up (if needed), then run the paper's Sec. 5.2 scenario through the three nodes as
-# separate processes, record it to bags/sec52/, and print the metrics (and plot.png).
+# Set up (if needed), then run the paper's experiments (Figs. 5-9) through the node graph,
+# every run as separate processes with the recorder; bags, metrics, report and figures in bags/paper/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
-exec .venv/bin/ac_run --overwrite "$@"
+exec .venv/bin/ac_experiment run paper "$@"

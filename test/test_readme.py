@@ -1,21 +1,21 @@
-"""The README's parameter tables are the nodes' own declarations, so they cannot drift."""
+"""The README: its first lines are the two commands, its parameter tables the nodes' own."""
 
+import importlib.util
 from pathlib import Path
 
-import pytest
-
-from ac_common.parameter_spec import spec_table
-from ac_controller.parameters import CONTROLLER_SPECS
-from ac_sim.parameters import SIM_SPECS
-from ac_trajectory.parameters import TRAJECTORY_SPECS
-
-README = (Path(__file__).resolve().parent.parent / 'README.md').read_text()
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / 'README.md').read_text()
 
 
-@pytest.mark.parametrize('specs', [SIM_SPECS, TRAJECTORY_SPECS, CONTROLLER_SPECS],
-                         ids=['ac_sim', 'ac_trajectory', 'ac_controller'])
-def test_readme_lists_every_parameter_as_declared(specs):
-    assert spec_table(specs) in README
+def load_updater():
+    spec = importlib.util.spec_from_file_location('update_readme', ROOT / 'scripts' / 'update_readme.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_parameter_tables_are_the_declared_parameters():
+    assert load_updater().updated(README) == README, 'run scripts/update_readme.py'
 
 
 def test_readme_starts_with_the_two_commands():
