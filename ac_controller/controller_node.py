@@ -131,8 +131,14 @@ class ControllerNode(Node):
             self._hold(self._pending_references, stamp_ns, sample)
 
     def _is_new(self, stamp_ns: int) -> bool:
+        """True for a stamp after the last one answered.  The same stamp again (the plant
+        re-sending its pending state) is ignored quietly; an older one is stale, refused."""
         last = self._controller.last_stamp_ns
-        return last is None or stamp_ns > last
+        if last is None or stamp_ns > last:
+            return True
+        if stamp_ns < last:
+            self._reject(f'stale input stamped {stamp_ns} ns, older than the last answered ({last} ns)')
+        return False
 
     def _reject(self, why: str) -> None:
         self._rejected_since_report += 1

@@ -106,9 +106,14 @@ def test_out_of_order_state_is_ignored(rig, executor, spin):
         harness.send_reference(stamp, CycloidTrajectory().sample(t))
         harness.send_state(stamp)
         assert spin(executor, lambda: len(harness.commands) == 1 + stamp // 1_000_000, timeout_sec=5.0)
-    harness.send_state(0)
-    harness.send_reference(0, CycloidTrajectory().sample(0.0))
+    harness.send_state(1_000_000)  # the same stamp again: quietly ignored
     assert not spin(executor, lambda: len(harness.commands) > 2, timeout_sec=0.3)
+    assert controller._rejected_since_report == 0
+    harness.send_state(0)  # older: stale, refused and counted
+    harness.send_reference(0, CycloidTrajectory().sample(0.0))
+    assert spin(executor, lambda: controller._rejected_since_report == 2, timeout_sec=5.0)
+    assert not spin(executor, lambda: len(harness.commands) > 2, timeout_sec=0.3)
+    assert 'stale' in controller._last_rejection
 
 
 def test_runtime_retuning_is_validated(ros_context):

@@ -91,3 +91,14 @@ def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(recorded
     replayed = np.array([[commands[s]['main_boom_joint'], commands[s]['aux_boom_joint']]
                          for s in recorded_run.effort_command.stamp_ns])
     assert np.array_equal(replayed, recorded_run.effort_command.columns['effort'])
+
+
+def test_regression_check_catches_a_changed_gain(recorded, tmp_path):
+    """The recorded bag against the unchanged controller: 0; against κ = 0.2: not 0."""
+    from ac_analysis.analyze import analyze
+    changed = tmp_path / 'changed.yaml'
+    changed.write_text('ac_controller:\n  ros__parameters:\n    kappa: 0.2\n')
+    same = analyze([recorded], ['same'], None, regression=True, plot=None)['bags'][0]['regression']
+    other = analyze([recorded], ['kappa'], changed, regression=True, plot=None)['bags'][0]['regression']
+    assert same['identical'] and max(same['max_abs_diff_Nm']) == 0.0
+    assert not other['identical'] and max(other['max_abs_diff_Nm']) > 1.0
