@@ -39,7 +39,7 @@ from ac_trajectory.cycloid import ReferenceSample
 
 NODE_NAME = 'ac_controller'
 SPECS_BY_NAME = {s.name: s for s in CONTROLLER_SPECS}
-MAX_PENDING = 64  # inputs held per topic while their partner is missing
+MAX_PENDING = 10000  # inputs held per topic while their partner lags (the subscription depth)
 
 
 class InputError(ValueError):

@@ -43,23 +43,37 @@ def test_bag_is_complete_and_analysed(recorded):
 
 
 def test_independent_readers_accept_the_bag(recorded):
+    """rosbags and mcap (with CRCs) read every message; every stamp of the run is there.
+
+    A state the plant sent again (a peer matched while the loop waited) is recorded twice;
+    the copy must be identical.
+    """
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
 
+    stamps = {}
+    total = 0
     with AnyReader([recorded]) as reader:
-        counts = {c.topic: 0 for c in reader.connections}
         for connection, _, raw in reader.messages():
-            reader.deserialize(raw, connection.msgtype)
-            counts[connection.topic] += 1
-    assert set(STACK_TOPICS) - {'/diagnostics'} <= set(counts)
-    for topic in (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, '/ac/plant_truth', '/clock'):
-        assert counts[topic] == STATES, topic
-    assert counts['/diagnostics'] >= 1
+            msg = reader.deserialize(raw, connection.msgtype)
+            total += 1
+            time = msg.clock if connection.topic == '/clock' else getattr(msg, 'header', None)
+            time = time.stamp if hasattr(time, 'stamp') else time
+            if time is None:
+                continue
+            key = time.sec * 1_000_000_000 + time.nanosec
+            first = stamps.setdefault(connection.topic, {}).setdefault(key, raw)
+            if connection.topic != '/diagnostics':
+                assert first == raw, f'{connection.topic} at {key} ns recorded twice, differently'
+    assert set(STACK_TOPICS) <= set(stamps)
+    run = set(range(0, STATES * 1_000_000, 1_000_000))
+    for topic in (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, '/ac/plant_truth', '/clock',
+                  '/ac/controller_state'):
+        assert set(stamps[topic]) == run, topic
 
     mcap_file = next(recorded.glob('*.mcap'))
     with open(mcap_file, 'rb') as f:
-        n = sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages())
-    assert n == sum(counts.values())
+        assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == total
 
 
 def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(recorded, ros_context, executor, spin):
