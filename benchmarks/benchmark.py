@@ -28,7 +28,9 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(101 - os.getpid() % 20))
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from ac_common.parameter_spec import resolve  # noqa: E402
 from ac_controller.adcbc import AdcbcLaw  # noqa: E402
+from ac_controller.parameters import CONTROLLER_SPECS, build_law  # noqa: E402
 from ac_experiment.graph import graph_environment, node_command  # noqa: E402
 from ac_sim.closed_loop import Scenario, run_closed_loop  # noqa: E402
 from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
@@ -50,8 +52,7 @@ except (KeyboardInterrupt, Exception):
 '''
 
 
-def law_us_per_call(repeat: int = 20000) -> float:
-    law = AdcbcLaw()
+def law_us_per_call(law, repeat: int = 20000) -> float:
     ref = CycloidTrajectory().sample(12.3)
     q, dq, alpha = (0.5, 1.6), (0.02, -0.01), (0.2, 0.3, 0.1)
     best = min(timeit.repeat(lambda: law(12.3, q, dq, ref, alpha), number=repeat, repeat=5))
@@ -156,8 +157,10 @@ def main() -> None:
     args = parser.parse_args()
     steps = int(args.graph_seconds * 1000)
 
-    law = law_us_per_call()
-    print(f'control law:                    {law:8.2f} µs per call        (target ≤ 10)')
+    law = law_us_per_call(AdcbcLaw())
+    print(f'control law (ADCBC alone):      {law:8.2f} µs per call        (target ≤ 10)')
+    guarded = law_us_per_call(build_law(resolve(CONTROLLER_SPECS, {})))
+    print(f'control law as the node runs it:{guarded:8.2f} µs per call        (with the safety layer)')
     offline = offline_seconds()
     print(f'offline 60 s scenario:          {offline:8.2f} s wall           (target ≤ 1.5)')
     in_process = graph_step_us(args.graph_seconds, separate_processes=False)
