@@ -34,11 +34,7 @@ class PerformanceBound:
 
     def evaluate(self, t: float) -> Tuple[Tuple[float, float], Tuple[float, float], Tuple[float, float]]:
         """(ϑ, ϑ̇, ϑ̈) at time t, each a pair over the joints."""
-        out_v, out_d, out_dd = [], [], []
-        for i in range(2):
-            rate = self.decay_rate[i]
-            excess = (self.initial[i] - self.final[i]) * math.exp(-rate * t)
-            out_v.append(excess + self.final[i])
-            out_d.append(-rate * excess)
-            out_dd.append(rate * rate * excess)
-        return (out_v[0], out_v[1]), (out_d[0], out_d[1]), (out_dd[0], out_dd[1])
+        (i1, i2), (f1, f2), (r1, r2) = self.initial, self.final, self.decay_rate
+        x1 = (i1 - f1) * math.exp(-r1 * t)
+        x2 = (i2 - f2) * math.exp(-r2 * t)
+        return (x1 + f1, x2 + f2), (-r1 * x1, -r2 * x2), (r1 * r1 * x1, r2 * r2 * x2)

@@ -62,21 +62,20 @@ class GuardedLaw:
         self.model, self.bound, self.gains = law.model, law.bound, law.gains
         self.fallback_active = False
 
-    def _bound_ratio(self, t: float, q: Vector2, ref: ReferenceSample) -> float:
-        (v1, v2), _, _ = self.bound.evaluate(t)
-        return max(abs(q[0] - ref.position[0]) / v1, abs(q[1] - ref.position[1]) / v2)
-
     def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
                  alpha: Vector3) -> ControlOutput:
+        # The law runs first: it is finite up to the bound (the ratio is clamped below 1
+        # there), and its own e and ϑ give the ratio without evaluating ϑ(t) twice.
+        out = self.law(t, q, dq, ref, alpha)
+        use_fallback = False
         if self.guard_bound:
-            ratio = self._bound_ratio(t, q, ref)
+            ratio = 1.0 - out.margin
             if self.fallback_active:
                 self.fallback_active = not ratio < self.limits.exit_ratio
             else:
                 self.fallback_active = ratio >= self.limits.enter_ratio
-        out = (self.fallback if self.fallback_active else self.law)(t, q, dq, ref, alpha)
-        use_fallback = self.fallback_active
-        if not (math.isfinite(out.effort[0]) and math.isfinite(out.effort[1])):
+            use_fallback = self.fallback_active
+        if use_fallback or not (math.isfinite(out.effort[0]) and math.isfinite(out.effort[1])):
             out = self.fallback(t, q, dq, ref, alpha)
             use_fallback = True
         u1, u2 = out.effort

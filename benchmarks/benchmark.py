@@ -54,7 +54,10 @@ except (KeyboardInterrupt, Exception):
 
 def law_us_per_call(law, repeat: int = 20000) -> float:
     ref = CycloidTrajectory().sample(12.3)
-    q, dq, alpha = (0.5, 1.6), (0.02, -0.01), (0.2, 0.3, 0.1)
+    # A state of the Sec. 5.2 run: inside the bound, off the reference.
+    q = (ref.position[0] + 0.004, ref.position[1] - 0.003)
+    dq = (ref.velocity[0] + 0.001, ref.velocity[1] - 0.002)
+    alpha = (0.2, 0.3, 0.1)
     best = min(timeit.repeat(lambda: law(12.3, q, dq, ref, alpha), number=repeat, repeat=5))
     return best / repeat * 1e6
 
