@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import math
-from typing import Any, List, Mapping
+from dataclasses import dataclass
+from typing import Any, List, Mapping, Tuple
 
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError
 from ac_sim.crane_model import (CranePlant, CraneParameters, CraneState, NOMINAL_PARAMETERS,
-                                UNCERTAINTY_PROFILES, make_profile)
+                                UNCERTAINTY_PROFILES, make_profile, mass_matrix)
+from ac_sim.plant_guard import Disturbance
+
+MODES = ('lockstep', 'realtime')
+MAX_TORQUE = 1e9  # N·m; far above any crane, keeps typos from passing as numbers
 
 MAX_LENGTH = 1e3
 MAX_MASS = 1e6
@@ -51,6 +56,29 @@ SIM_SPECS: List[ParameterSpec] = [
     ParameterSpec('uncertainty_profile', 'paper_sec52',
                   'how the true parameters deviate from the nominal ones over time',
                   choices=tuple(sorted(UNCERTAINTY_PROFILES))),
+    ParameterSpec('mode', 'lockstep',
+                  'lockstep: one step per command stamped like the pending state (deterministic); '
+                  'realtime: one step per dt of wall time with the latest accepted command held',
+                  choices=MODES),
+    ParameterSpec('command_timeout', 0.05,
+                  'realtime: wall time without a fresh command after which the watchdog applies the safe '
+                  'effort Gᴺ(q) − D q̇, and the oldest state a command may answer [s]; at least 2·dt',
+                  1e-6, 10.0),
+    ParameterSpec('safe_damping', (6e6, 1.1e5),
+                  'D of the watchdog\'s safe effort Gᴺ(q) − D q̇ [N·m·s/rad]; the default stops the joints '
+                  'with a time constant of about 0.05 s at the Sec. 5.2 inertias; dt·d_i/M_ii ≤ 1',
+                  0.0, MAX_TORQUE),
+    ParameterSpec('effort_limit', (1e6, 1e5),
+                  'applied torque is clipped to ±limit [N·m]; the default is about 5x / 10x the Sec. 5.2 '
+                  'run\'s peak torque (1.9e5 / 9.3e3 N·m), so that run never saturates', 1e-6, MAX_TORQUE),
+    ParameterSpec('disturbance_torque', (0.0, 0.0),
+                  'external torque w added to the applied effort inside the integration on '
+                  '[disturbance_start, disturbance_start + disturbance_duration) [N·m]; not in '
+                  'JointState.effort', -MAX_TORQUE, MAX_TORQUE),
+    ParameterSpec('disturbance_start', 0.0, 'simulated time the disturbance starts [s]', 0.0, 1e6),
+    ParameterSpec('disturbance_duration', 0.0,
+                  'how long the disturbance lasts [s]; 0 disables it; shorter than dt makes it an impulse '
+                  'of disturbance_torque·duration within one step', 0.0, 1e6),
 ] + crane_parameter_specs('nominal plant the uncertainty profile starts from')
 
 
@@ -63,3 +91,48 @@ def build_plant(values: Mapping[str, Any]) -> CranePlant:
     v0 = values['initial_velocity_deg_per_s']
     state = CraneState(math.radians(q0[0]), math.radians(q0[1]), math.radians(v0[0]), math.radians(v0[1]))
     return CranePlant(make_profile(values['uncertainty_profile'], crane_parameters(values)), dt_ns, state)
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """How the node runs the plant: mode, watchdog, limits, disturbance (see `plant_guard`)."""
+
+    mode: str
+    command_timeout_ns: int
+    safe_damping: Tuple[float, float]
+    effort_limit: Tuple[float, float]
+    disturbance: Disturbance
+    nominal: CraneParameters
+
+
+def build_options(values: Mapping[str, Any]) -> PlantOptions:
+    """PlantOptions from parameter values; ParameterValueError naming the parameter and rule."""
+    dt = values['dt']
+    dt_ns = int(round(dt * 1e9))
+    timeout = values['command_timeout']
+    if values['mode'] == 'realtime' and timeout < 2.0 * dt:
+        raise ParameterValueError(
+            f"parameter 'command_timeout' = {timeout!r} s must be at least 2·dt = {2.0 * dt!r} s: a command "
+            f"answering state k arrives after it and is applied over step k")
+    nominal = crane_parameters(values)
+    # M11 is smallest at q2 = 0 (its cos q2 terms have negative coefficients); M22 is constant.
+    m11, _, _, m22 = mass_matrix(nominal, 0.0)
+    for i, (d, m) in enumerate(zip(values['safe_damping'], (m11, m22))):
+        if values['mode'] == 'realtime' and dt * d / m > 1.0:  # the safe effort acts in realtime only
+            raise ParameterValueError(
+                f"parameter 'safe_damping'[{i}] = {d!r} N·m·s/rad must keep dt·d/M_ii ≤ 1 "
+                f"(here M_ii ≥ {m:.6g} kg·m², so d ≤ {m / dt:.6g}): a stiffer brake is not integrated stably")
+    start_ns = int(round(values['disturbance_start'] * 1e9))
+    duration_ns = int(round(values['disturbance_duration'] * 1e9))
+    if values['disturbance_duration'] > 0.0 and duration_ns < 1:
+        raise ParameterValueError(
+            f"parameter 'disturbance_duration' = {values['disturbance_duration']!r} s is below 1 ns; use 0 to "
+            f"disable the disturbance")
+    return PlantOptions(
+        mode=values['mode'],
+        command_timeout_ns=int(round(timeout * 1e9)),
+        safe_damping=tuple(values['safe_damping']),
+        effort_limit=tuple(values['effort_limit']),
+        disturbance=Disturbance(tuple(values['disturbance_torque']), start_ns, duration_ns),
+        nominal=nominal,
+    )

@@ -84,6 +84,8 @@ def test_controller_restarted_mid_run_resumes_the_loop(ros_context, executor, sp
         executor.add_node(node)
     assert spin(executor, lambda: sim.step_index >= 300, timeout_sec=30.0)
     executor.remove_node(controller)
+    for _ in range(5):  # events already queued for the removed node still run: let them
+        executor.spin_once(timeout_sec=0.01)
     controller.destroy_node()
     stalled_at = sim.step_index
     assert not spin(executor, lambda: sim.step_index > stalled_at + 1, timeout_sec=0.6)
@@ -101,3 +103,25 @@ def test_controller_restarted_mid_run_resumes_the_loop(ros_context, executor, sp
     assert np.max(np.abs(got - expected)) <= 1e-9
     # And it differs from the uninterrupted run: α̃ really restarted from α̃(t0).
     assert np.max(np.abs(got - run_closed_loop(Scenario(duration=duration), AdcbcLaw()).position)) > 1e-12
+
+
+def test_trajectory_node_restarted_mid_run_changes_nothing(ros_context, executor, spin):
+    """The trajectory is a function of the stamp: a restart only pauses the loop."""
+    duration = 0.6
+    watch = Watch(ros_context)
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    trajectory = TrajectoryNode(context=ros_context)
+    for node in (watch.node, sim, trajectory, ControllerNode(context=ros_context)):
+        executor.add_node(node)
+    assert spin(executor, lambda: sim.step_index >= 200, timeout_sec=30.0)
+    executor.remove_node(trajectory)
+    for _ in range(5):  # events already queued for the removed node still run: let them
+        executor.spin_once(timeout_sec=0.01)
+    trajectory.destroy_node()
+    stalled_at = sim.step_index
+    assert not spin(executor, lambda: sim.step_index > stalled_at + 1, timeout_sec=0.6)
+    executor.add_node(TrajectoryNode(context=ros_context))
+    assert spin(executor, lambda: sim.finished and len(watch.states) == 601, timeout_sec=30.0)
+    offline = run_closed_loop(Scenario(duration=duration), AdcbcLaw())
+    got = np.array([watch.states[s] for s in sorted(watch.states)])
+    assert np.array_equal(got, offline.position)

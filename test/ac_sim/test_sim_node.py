@@ -119,3 +119,30 @@ def test_ground_truth_is_the_true_plant_at_each_state(ros_context, executor, spi
         assert values['main_boom_length'] == true.main_boom_length
         m11, m12, _, m22 = mass_matrix(true, state.position[1])
         assert (values['M11'], values['M12'], values['M22']) == (m11, m12, m22)
+
+
+def test_a_diverging_integration_stops_the_run_without_publishing_nan(ros_context, executor, spin):
+    """An absurd torque on a tiny crane makes RK4 overflow: the run stops, nothing non-finite
+    is published, and the reason is on /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from ac_common.interface import DIAGNOSTICS_TOPIC
+    from ac_common.ros import DIAGNOSTICS_QOS
+    sim = CraneSimNode(context=ros_context, parameter_overrides=[
+        Parameter('duration', value=1.0), Parameter('dt', value=0.1),
+        Parameter('effort_limit', value=[1e9, 1e9]),
+        Parameter('container_mass', value=1e-6), Parameter('main_boom_mass', value=1e-6),
+        Parameter('aux_boom_mass', value=1e-6)])
+    fake = FakeController(ros_context)
+    reports = []
+    fake.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, reports.append, DIAGNOSTICS_QOS)
+    executor.add_node(sim)
+    executor.add_node(fake.node)
+    for k in range(10):
+        if not spin(executor, lambda: sim.finished or len(fake.states) == k + 1, timeout_sec=10.0) or sim.finished:
+            break
+        fake.send(k * 100_000_000, JOINT_NAMES, [1e9, -1e9])
+    assert spin(executor, lambda: sim.finished, timeout_sec=10.0)
+    assert sim.diverged is not None and 'diverged' in sim.diverged
+    for state in fake.states:
+        assert all(math.isfinite(v) for v in (*state.position, *state.velocity, *state.effort))
+    assert spin(executor, lambda: any('diverged' in r.status[0].message for r in reports), timeout_sec=5.0)

@@ -1,0 +1,199 @@
+"""What the plant does besides integrating: safe effort, saturation, disturbance, command rules.
+
+No ROS import; `ac_sim.sim_node` only translates messages to and from these functions.
+
+Safe effort (command watchdog, issue #5)
+    u_safe = Gᴺ(q) − D q̇
+Gᴺ is the gravity vector of the NOMINAL model (Appendix A), the only model the plant's
+owner may assume; D = diag(d1, d2) ≥ 0.  With the true plant equal to the nominal one the
+closed loop is M q̈ + C q̇ = −D q̇: every state at rest is an equilibrium, and the kinetic
+energy T = ½ q̇ᵀMq̇ obeys dT/dt = q̇ᵀ(u − G) = −q̇ᵀDq̇ ≤ 0 (q̇ᵀCq̇ = ½q̇ᵀṀq̇ holds for any
+valid factorisation, Appendix A's included, because it depends on C q̇ only).  With model
+error the crane creeps at about q̇ ≈ D⁻¹(Gᴺ − G) (there is no position term: the safe
+effort stops the booms, it does not steer them).
+The default D = (6e6, 1.1e5) N·m·s/rad gives the joint speed a decay time
+τ_i = M_ii/d_i ≈ 0.05 s at the largest nominal inertias of the Sec. 5.2 run
+(M11 ≤ 3.04e5 kg·m², M22 = 5.33e3 kg·m²), so the booms stop within a few tenths of a
+second, and it keeps the creep of Sec. 5.2's model error (|Gᴺ − G| up to about 5e3 / 3e2
+N·m) near 1e-3 / 3e-3 rad/s.  The braking torque at the run's top speed (0.05 rad/s) is
+3e5 / 5.5e3 N·m, inside the default effort limits, and dt·d_i/M_ii = 0.026 / 0.021 at
+dt = 1 ms is far inside RK4's stability region (start-up refuses dt·d_i/M_ii > 1).
+
+Disturbance
+    A rectangular external torque w on [start, start + duration), added to the applied
+    effort inside the integration (M q̈ + C q̇ + G = u + w).  Over step k the plant holds
+    the step's average w·|[t_k, t_k + dt) ∩ [start, start + duration)|/dt, computed in
+    integer nanoseconds, so a duration shorter than dt is an impulse of exactly w·duration
+    and a run is the same function of the parameters every time.
+
+Command stamps
+    lockstep: a command is accepted only for the pending state's stamp.
+    realtime: a command is accepted when its stamp is the stamp of a published state
+    (a multiple of dt, not after the current state), newer than the newest accepted one,
+    and at most `command_timeout` older than the current state.  The accepted command is
+    held (zero-order hold) until a newer one is accepted or `command_timeout` of wall time
+    passes without one; then the safe effort is applied.
+    In both modes a command for a stamp already answered means a second source of
+    commands: it is never applied (a stamp is applied at most once).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, List, Optional, Sequence, Tuple
+
+from ac_common.interface import JointNameError, joint_indices, pick
+from ac_sim.crane_model import CraneParameters, Vector2, gravity_vector
+
+# Rejection categories, each counted on /diagnostics.
+REJECT_NON_FINITE = 'non_finite'
+REJECT_JOINTS = 'joint_names'
+REJECT_LENGTH = 'effort_length'
+REJECT_FUTURE = 'stamp_future'
+REJECT_NOT_A_STATE = 'stamp_not_a_state'
+REJECT_TOO_OLD = 'stamp_too_old'
+REJECT_ANSWERED = 'stamp_already_answered'
+REJECT_CONFLICT = 'several_controllers'
+REJECT_WAITING = 'stamp_not_pending'
+REJECT_CATEGORIES = (REJECT_NON_FINITE, REJECT_JOINTS, REJECT_LENGTH, REJECT_FUTURE, REJECT_NOT_A_STATE,
+                     REJECT_TOO_OLD, REJECT_ANSWERED, REJECT_CONFLICT, REJECT_WAITING)
+
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'  # what rmw reports before a peer's node info arrives
+
+
+def safe_effort(nominal: CraneParameters, q: Vector2, dq: Vector2, damping: Vector2) -> Vector2:
+    """u = Gᴺ(q) − D q̇: hold against the nominal gravity, brake the joints (module docstring)."""
+    g1, g2 = gravity_vector(nominal, q[0], q[1])
+    return (g1 - damping[0] * dq[0], g2 - damping[1] * dq[1])
+
+
+def saturate(u: Vector2, limit: Vector2) -> Tuple[Vector2, Tuple[bool, bool]]:
+    """u clipped to ±limit per joint, and which joints were clipped.
+
+    An effort inside the limits is returned as the same float, so a run that never
+    saturates is bit-identical to one without limits.
+    """
+    out = []
+    hit = []
+    for value, lim in zip(u, limit):
+        if value > lim:
+            out.append(lim)
+            hit.append(True)
+        elif value < -lim:
+            out.append(-lim)
+            hit.append(True)
+        else:
+            out.append(value)
+            hit.append(False)
+    return (out[0], out[1]), (hit[0], hit[1])
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A torque step (or, when shorter than a step, an impulse) on [start, start + duration)."""
+
+    torque: Vector2 = (0.0, 0.0)  # N·m per joint
+    start_ns: int = 0
+    duration_ns: int = 0
+
+    @property
+    def enabled(self) -> bool:
+        return self.duration_ns > 0 and (self.torque[0] != 0.0 or self.torque[1] != 0.0)
+
+    def over_step(self, stamp_ns: int, dt_ns: int) -> Optional[Vector2]:
+        """The torque held over [stamp, stamp + dt): its average there; None when it is zero."""
+        if not self.enabled:
+            return None
+        overlap = min(stamp_ns + dt_ns, self.start_ns + self.duration_ns) - max(stamp_ns, self.start_ns)
+        if overlap <= 0:
+            return None
+        if overlap == dt_ns:
+            return self.torque
+        share = overlap / dt_ns
+        return (self.torque[0] * share, self.torque[1] * share)
+
+    def first_step(self, dt_ns: int) -> int:
+        """Index k of the first step [t_k, t_k + dt) the disturbance acts on."""
+        return self.start_ns // dt_ns
+
+
+def add(u: Vector2, w: Optional[Vector2]) -> Vector2:
+    """u + w; u itself when there is no disturbance (keeps undisturbed runs bit-identical)."""
+    if w is None:
+        return u
+    return (u[0] + w[0], u[1] + w[1])
+
+
+def lockstep_stamp_rule(stamp_ns: int, pending_ns: int) -> Optional[Tuple[str, str]]:
+    """None when a lockstep command stamped `stamp_ns` may be applied, else (category, reason)."""
+    if stamp_ns == pending_ns:
+        return None
+    if stamp_ns > pending_ns:
+        return REJECT_FUTURE, f'command stamped {stamp_ns} ns answers no published state (waiting for {pending_ns} ns)'
+    return REJECT_ANSWERED, (f'command stamped {stamp_ns} ns answers a state already answered '
+                             f'(waiting for {pending_ns} ns): a second source of commands')
+
+
+def realtime_stamp_rule(stamp_ns: int, current_ns: int, newest_accepted_ns: Optional[int], dt_ns: int,
+                        max_age_ns: int) -> Optional[Tuple[str, str]]:
+    """None when a realtime command stamped `stamp_ns` may be held, else (category, reason).
+
+    Accepted: the stamp of a published state (k·dt, not after the current state), newer than
+    the newest accepted command, at most `max_age_ns` before the current state.
+    """
+    if stamp_ns % dt_ns != 0:
+        return REJECT_NOT_A_STATE, f'command stamped {stamp_ns} ns is not the stamp of a state (k·{dt_ns} ns)'
+    if stamp_ns > current_ns:
+        return REJECT_FUTURE, f'command stamped {stamp_ns} ns is after the current state ({current_ns} ns)'
+    if newest_accepted_ns is not None and stamp_ns <= newest_accepted_ns:
+        return REJECT_ANSWERED, (f'command stamped {stamp_ns} ns is not newer than the last accepted one '
+                                 f'({newest_accepted_ns} ns): a second source of commands')
+    if current_ns - stamp_ns > max_age_ns:
+        return REJECT_TOO_OLD, (f'command stamped {stamp_ns} ns is {(current_ns - stamp_ns) / 1e6:.1f} ms older '
+                                f'than the current state, more than command_timeout')
+    return None
+
+
+def controller_conflict(endpoints: Iterable[Tuple[str, str]]) -> Optional[List[str]]:
+    """Fully qualified names of the command publishers when more than one node publishes.
+
+    `endpoints` are (namespace, node name) of every publisher on the command topic.  Several
+    endpoints of ONE node name are not a conflict: a node killed and restarted leaves its
+    old endpoint in the graph until its DDS lease expires, and ROS node names are unique.
+    Endpoints whose node is not yet known (rmw's placeholder name) are left out until it is.
+    """
+    names = sorted({(ns.rstrip('/') + '/' + name) for ns, name in endpoints if name != UNKNOWN_NODE_NAME})
+    return names if len(names) > 1 else None
+
+
+def window_stats(samples: Sequence[float]) -> Optional[Tuple[float, float, float]]:
+    """(mean, p99, max) of samples; p99 is the nearest-rank 99th percentile.  None when empty."""
+    if not samples:
+        return None
+    ordered = sorted(samples)
+    rank = max(1, math.ceil(0.99 * len(ordered)))
+    return sum(ordered) / len(ordered), ordered[rank - 1], ordered[-1]
+
+
+class CommandError(ValueError):
+    """A command the plant cannot use; `category` is one of REJECT_CATEGORIES."""
+
+    def __init__(self, category: str, message: str):
+        super().__init__(message)
+        self.category = category
+
+
+def parse_effort(names: Sequence[str], effort: Sequence[float]) -> Vector2:
+    """(u1, u2) by joint name from a command's arrays; CommandError says why not."""
+    try:
+        idx = joint_indices(names)
+    except JointNameError as exc:
+        raise CommandError(REJECT_JOINTS, str(exc)) from None
+    try:
+        u1, u2 = pick(effort, idx, 'effort')
+    except ValueError as exc:
+        raise CommandError(REJECT_LENGTH, str(exc)) from None
+    if not (math.isfinite(u1) and math.isfinite(u2)):
+        raise CommandError(REJECT_NON_FINITE, f'non-finite effort {list(effort)!r}')
+    return (u1, u2)
