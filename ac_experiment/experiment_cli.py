@@ -23,6 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from ac_common.domains import NoFreeDomain, claim_domains, release
 from ac_experiment.experiments import ExperimentError, Run, available, load_experiment
 from ac_experiment.graph import GraphSpec, run_graph
 
@@ -35,14 +36,6 @@ def bag_name(run: Run) -> str:
 
 def run_duration(run: Run, override: Optional[float]) -> float:
     return override if override is not None else float(run.parameters.get('ac_sim', {}).get('duration', 60.0))
-
-
-def domain_ids(count: int) -> List[int]:
-    """Distinct domains for parallel runs, away from this process's own domain."""
-    base = int(os.environ.get('ROS_DOMAIN_ID') or 0)
-    start = 1 + (os.getpid() * 7) % 100
-    ids = [1 + (start + i) % 100 for i in range(count + 1)]
-    return [d for d in ids if d != base][:count]
 
 
 class Progress:
@@ -94,7 +87,8 @@ def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float]) -
     runs = experiment.runs
     durations = {r.run_id: run_duration(r, duration) for r in runs}
     progress = Progress(runs, out_dir, durations)
-    domains = dict(zip((r.run_id for r in runs), domain_ids(len(runs))))
+    own = {int(os.environ['ROS_DOMAIN_ID'])} if os.environ.get('ROS_DOMAIN_ID') else set()
+    domains = dict(zip((r.run_id for r in runs), claim_domains(len(runs), avoid=own)))
     metrics: Dict[str, Dict[str, Any]] = {}
     bags: Dict[str, Path] = {}
     failures: Dict[str, str] = {}
@@ -139,6 +133,7 @@ def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float]) -
         for f in futures:
             f.result()
     progress.show(final=True)
+    release(domains.values())
 
     from ac_experiment.report import write_report
     claims = write_report(experiment, metrics, bags, out_dir, failures)
@@ -177,7 +172,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         parser.error('--jobs must be ≥ 1')
     try:
         return run_experiment(args.name, args.out, args.jobs, args.duration)
-    except ExperimentError as exc:
+    except (ExperimentError, NoFreeDomain) as exc:
         print(f'ac_experiment: {exc}', file=sys.stderr)
         return 2
 

@@ -19,6 +19,7 @@ from typing import Any, Dict, List, Optional
 
 import yaml
 
+from ac_common.domains import claim_domains
 from ac_common.parameter_spec import ParameterValueError, node_parameters
 from ac_common.paths import share_path
 from ac_experiment.experiments import NODE_SPECS, ExperimentError, check_initial_error
@@ -30,10 +31,10 @@ def _params_of(params_file: Path) -> Dict[str, Dict[str, Any]]:
 
 
 def run_domain_id() -> int:
-    """A domain for this run: ROS_DOMAIN_ID if set, else one derived from the pid."""
+    """ROS_DOMAIN_ID if the user set it, else a domain claimed for this run."""
     if os.environ.get('ROS_DOMAIN_ID'):
         return int(os.environ['ROS_DOMAIN_ID'])
-    return 1 + os.getpid() % 100
+    return claim_domains(1)[0]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -23,10 +23,14 @@ import time
 import timeit
 from pathlib import Path
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', str(101 - os.getpid() % 20))
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from ac_common.domains import claim_domains  # noqa: E402
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+if not os.environ.get('ROS_DOMAIN_ID'):
+    os.environ['ROS_DOMAIN_ID'] = str(claim_domains(1)[0])
 
 from ac_common.parameter_spec import resolve  # noqa: E402
 from ac_controller.adcbc import AdcbcLaw  # noqa: E402

@@ -3,8 +3,8 @@
 Environment first, at import time, before anything initialises rclpy:
 - ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless the user chose otherwise, so no test
   traffic leaves loopback;
-- a ROS_DOMAIN_ID of this session's own (from the process id, or AC_TEST_DOMAIN_ID), so
-  two test sessions on one machine never hear each other.
+- a ROS_DOMAIN_ID of this session's own (claimed with `ac_common.domains`, or
+  AC_TEST_DOMAIN_ID), so two test sessions on one machine never hear each other.
 """
 
 from __future__ import annotations
@@ -19,14 +19,17 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
+if str(REPO_ROOT) not in sys.path:
+    sys.path.insert(0, str(REPO_ROOT))
+
+from ac_common.domains import claim_domains  # noqa: E402
+
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-# Domains 1..100 are valid with Fast DDS's default port mapping on Linux.
-os.environ['ROS_DOMAIN_ID'] = os.environ.get('AC_TEST_DOMAIN_ID', str(1 + os.getpid() % 100))
+# A domain no other session or run of this project holds, kept until the session ends.
+os.environ['ROS_DOMAIN_ID'] = os.environ.get('AC_TEST_DOMAIN_ID') or str(claim_domains(1)[0])
 # Subprocesses started by tests import the work tree, installed or not.
 os.environ['PYTHONPATH'] = os.pathsep.join(
     p for p in (str(REPO_ROOT), os.environ.get('PYTHONPATH', '')) if p)
-if str(REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(REPO_ROOT))
 
 
 def pytest_report_header(config):

@@ -2,7 +2,7 @@
 
 import json
 
-from ac_experiment.experiment_cli import domain_ids, main
+from ac_experiment.experiment_cli import main
 
 
 def test_runner_writes_bags_metrics_report_and_figures(tmp_path, capsys):
@@ -31,9 +31,3 @@ def test_runner_writes_bags_metrics_report_and_figures(tmp_path, capsys):
 def test_unknown_experiment_is_a_clear_error(tmp_path, capsys):
     assert main(['run', 'fig42', '--out', str(tmp_path)]) == 2
     assert 'fig42' in capsys.readouterr().err
-
-
-def test_parallel_runs_get_distinct_domains(monkeypatch):
-    monkeypatch.setenv('ROS_DOMAIN_ID', '17')
-    ids = domain_ids(10)
-    assert len(set(ids)) == 10 and 17 not in ids and all(1 <= d <= 100 for d in ids)
