@@ -6,7 +6,8 @@ conftest set up) and an in-process observer of every loop topic:
   when the controller is restarted, and the run completes with every state;
 - realtime: the watchdog holds the crane with Gᴺ(q) − D q̇ (ERROR on /diagnostics naming
   the cause) and control resumes after the restart.
-Both: no NaN on any topic, and the nodes that should survive do.
+Both: no NaN on any topic, and the nodes that should survive do; in lockstep a recorder
+running through the fault holds every state, intact.
 """
 
 from __future__ import annotations
@@ -137,6 +138,10 @@ def test_lockstep_plant_waits_for_a_killed_controller_and_the_run_completes(ros_
     steps = int(duration * 1e9) // dt_ns
     observer = Observer(ros_context)
     executor.add_node(observer.node)
+    bag = tmp_path / 'bag'
+    recorder = subprocess.Popen([sys.executable, '-m', 'ac_bag.record_node', '-o', str(bag), '--ros-args',
+                                 '-p', 'use_sim_time:=true'], env=dict(os.environ),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     procs = {'sim': start(tmp_path, 'ac_sim.sim_node', f'duration:={duration}'),
              'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
              'controller': start(tmp_path, 'ac_controller.controller_node')}
@@ -175,7 +180,16 @@ def test_lockstep_plant_waits_for_a_killed_controller_and_the_run_completes(ros_
         assert procs['trajectory'].poll() is None and procs['controller'].poll() is None, _output(procs)
     finally:
         codes = {name: stop(p) for name, p in procs.items()}
-    assert codes['trajectory'] == 0 and codes['controller'] == 0, (codes, _output(procs))
+        codes['recorder'] = stop(recorder)
+    assert codes['trajectory'] == 0 and codes['controller'] == 0 and codes['recorder'] == 0, \
+        (codes, _output(procs))
+    # The recorder saw the fault too: every state of the run, intact, nothing non-finite.
+    from ac_analysis.run_data import load_run
+    recorded = load_run(bag)
+    assert list(recorded.joint_states.stamp_ns) == [k * dt_ns for k in range(steps + 1)]
+    for stamp, position in zip(recorded.joint_states.stamp_ns, recorded.joint_states.columns['position']):
+        assert tuple(position) == by_stamp[int(stamp)][0][0]
+    assert all(math.isfinite(u) for row in recorded.effort_command.columns['effort'] for u in row)
 
 
 def test_realtime_watchdog_holds_the_crane_while_the_controller_restarts(ros_context, executor, spin, tmp_path):
