@@ -19,6 +19,7 @@ from ac_controller.performance_bound import PerformanceBound
 from ac_sim.crane_model import (NOMINAL_PARAMETERS, CraneParameters, CraneState, bias_forces, acceleration,
                                 mass_matrix, nominal_profile, paper_sec52_profile, rk4_step)
 from ac_trajectory.cycloid import CycloidTrajectory, ReferenceSample
+from controller_states import random_states
 
 TRAJECTORY = CycloidTrajectory()
 BOUND = PerformanceBound()
@@ -27,17 +28,8 @@ Q_IDENTITY_INV = (1.0, 0.0, 0.0, 1.0)
 
 
 def random_inside_states(seed: int, count: int = 30, ratio: float = 0.95):
-    """(t, q, q̇) with |e_i| < ratio·ϑ_i, t over the move and after it."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(count):
-        t = float(rng.uniform(0.0, 70.0))
-        ref = TRAJECTORY.sample(t)
-        v, _, _ = BOUND.evaluate(t)
-        q = tuple(ref.position[i] + float(rng.uniform(-ratio, ratio)) * v[i] for i in range(2))
-        dq = tuple(ref.velocity[i] + float(rng.uniform(-0.02, 0.02)) for i in range(2))
-        out.append((t, q, dq, ref))
-    return out
+    """(t, q, q̇, P) with |e_i| < ratio·ϑ_i, t over the move and after it."""
+    return random_states(seed, count, ratio)
 
 
 def theta_matrix(model: CraneParameters, q2: float, tr: Transformed) -> np.ndarray:

@@ -28,6 +28,7 @@ from ac_controller.state_fields import STATE_KEYS, parse_state_values, state_val
 from ac_sim.closed_loop import Scenario, run_closed_loop
 from ac_sim.crane_model import NOMINAL_PARAMETERS, acceleration, bias_forces, gravity_vector, mass_matrix
 from ac_trajectory.cycloid import CycloidTrajectory, ReferenceSample
+from controller_states import random_states
 
 TRAJECTORY = CycloidTrajectory()
 BOUND = PerformanceBound()
@@ -48,20 +49,6 @@ def law_of(kind: str, **overrides):
 
 def m_matrix(q2: float) -> np.ndarray:
     return np.array(mass_matrix(NOMINAL_PARAMETERS, q2)).reshape(2, 2)
-
-
-def random_states(seed: int, count: int = 30, ratio: float = 0.95, speed: float = 0.02):
-    """(t, q, q̇, P) with |e_i| < ratio·ϑ_i and |ė_i| < speed, t over the move and after it."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(count):
-        t = float(rng.uniform(0.0, 70.0))
-        ref = TRAJECTORY.sample(t)
-        v, _, _ = BOUND.evaluate(t)
-        q = tuple(ref.position[i] + float(rng.uniform(-ratio, ratio)) * v[i] for i in range(2))
-        dq = tuple(ref.velocity[i] + float(rng.uniform(-speed, speed)) for i in range(2))
-        out.append((t, q, dq, ref))
-    return out
 
 
 # --- every law ---------------------------------------------------------------------------
