@@ -27,7 +27,7 @@ from ac_analysis.bag_reader import UndecodableTopicWarning
 from ac_analysis.metrics import RAD_TO_DEG, RunMetrics
 from ac_analysis.regression import RegressionResult, controller_parameters, regression_check
 from ac_analysis.run_data import load_run
-from ac_analysis.summary import AnalysisError, assumption_margin, summarize, tracking
+from ac_analysis.summary import assumption_margin, summarize, tracking
 from ac_common.parameter_spec import resolve
 from ac_controller.parameters import CONTROLLER_SPECS, build_bound
 

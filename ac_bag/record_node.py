@@ -34,6 +34,7 @@ SingleThreadedExecutor pass costs ~150 us, too slow for ~15000 messages/s.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from typing import Dict, List, Optional, Sequence
@@ -190,6 +191,9 @@ def main(args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # A second Ctrl-C, or launch escalating to SIGTERM, must not cut the bag's summary.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         writer.close()
         if node is not None:
             node.get_logger().info(f'received {sum(node.received.values())}, wrote '

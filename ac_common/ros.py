@@ -147,10 +147,12 @@ def make_executor():
 
 
 def run_node(node_factory: Callable[[], Node], args=None,
-             done: Optional[Callable[[Node], bool]] = None) -> int:
+             done: Optional[Callable[[Node], bool]] = None,
+             failed: Optional[Callable[[Node], bool]] = None) -> int:
     """The Jazzy main(): init, build, spin until shutdown (or `done(node)`), clean up.
 
-    A StartupError (invalid parameter) is logged and gives exit code 2.
+    A StartupError (invalid parameter) is logged and gives exit code 2; a run the node
+    reports as `failed(node)` gives 1.
     """
     rclpy.init(args=args)
     node = None
@@ -164,7 +166,7 @@ def run_node(node_factory: Callable[[], Node], args=None,
         executor.add_node(node)
         while rclpy.ok() and not (done is not None and done(node)):
             executor.spin_once(timeout_sec=0.1)
-        return 0
+        return 1 if failed is not None and failed(node) else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     finally:

@@ -180,8 +180,11 @@ def constraint_based_effort(tr: Transformed, q: Vector2, dq: Vector2, alpha: Vec
         return ControlOutput((tau1[0] + tau2[0], tau1[1] + tau2[1]), (0.0, 0.0, 0.0), tr,
                              (eps1, eps2), 0.0, 0.0, tau1, tau2, (0.0, 0.0))
 
-    zt1 = (math.hypot(dx1, dx2) + 1.0) ** 2  # Z̃ (Eq. 28)
-    zt2 = (math.hypot(x1, x2) + 1.0) ** 2
+    # Z̃ (Eq. 28); a product, not ** 2, which raises OverflowError instead of giving inf
+    zt1 = math.hypot(dx1, dx2) + 1.0
+    zt1 *= zt1
+    zt2 = math.hypot(x1, x2) + 1.0
+    zt2 *= zt2
     z = alpha[0] * zt1 + alpha[1] * zt2 + alpha[2]
     gamma1, gamma2 = eps1 * z, eps2 * z  # Eq. 32
     gamma_norm = math.hypot(gamma1, gamma2)

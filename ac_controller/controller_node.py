@@ -103,6 +103,7 @@ class ControllerNode(Node):
         self._last_rejection = ''
         self._bound_event: Optional[str] = None  # why the bound is broken, since the last report
         self._fallback_active = False
+        self._fallback_event = ''
         self._fallback_steps = 0
         self._saturated_steps = 0
         self._min_margin = math.inf
@@ -220,8 +221,11 @@ class ControllerNode(Node):
         if out.fallback_active != self._fallback_active:
             self._fallback_active = out.fallback_active
             if out.fallback_active:
-                self.get_logger().error(f'fall-back law (PD + gravity) in control from t = {t:.3f} s: '
-                                        f'margin to the bound {out.margin:.3f}')
+                tr = out.transformed
+                worst = max(range(2), key=lambda i: abs(tr.error[i]) / tr.bound[i])
+                self._fallback_event = (f'fall-back law (PD + gravity) in control from t = {t:.3f} s: '
+                                        f'{JOINT_NAMES[worst]} at |e|/ϑ = {abs(tr.error[worst]) / tr.bound[worst]:.3f}')
+                self.get_logger().error(self._fallback_event)
             else:
                 self.get_logger().warning(f'{self._controller_type} back in control at t = {t:.3f} s')
         self._fallback_steps += out.fallback_active
@@ -239,7 +243,7 @@ class ControllerNode(Node):
         if self._bound_event is not None:
             problems.append(self._bound_event)
         if self._fallback_steps:
-            problems.append(f'fall-back law in control for {self._fallback_steps} steps')
+            problems.append(f'{self._fallback_event} ({self._fallback_steps} steps since the last report)')
         if self._rejected_since_report:
             problems.append(f'{self._rejected_since_report} inputs rejected; last: {self._last_rejection}')
         if problems:
@@ -284,6 +288,7 @@ class ControllerNode(Node):
             self.get_logger().warning(f'refused parameter change: {exc}')
             return SetParametersResult(successful=False, reason=str(exc))
         self._values = values
+        law.fallback_active = self._controller.law.fallback_active  # keep the hand-back threshold
         self._controller.law = law
         self.get_logger().info(f'retuned: {tunable!r}')
         return SetParametersResult(successful=True)

@@ -13,8 +13,9 @@
   fall-back (`fallback_active`), so the event is visible on /ac/controller_state and in a
   bag.  The Sec. 5.2 run never comes near: its largest ratio is 0.65.
 - **Actuator limits.**  The effort is clipped to ±`effort_limit` (`saturated` says so).
-- **Never a non-finite command.**  Should a law return NaN or ±inf for finite inputs
-  (it should not), the fall-back law's output is used instead.
+- **Never a non-finite command.**  Should a law return NaN or ±inf, or overflow, for
+  finite inputs, the fall-back law's output is used instead, and the clipping maps what
+  is left (an infinite PD term) onto the limits.
 
 The guard is part of the law the node and the offline tools build (`build_law`), so the
 regression check replays it exactly.
@@ -33,8 +34,8 @@ from ac_trajectory.cycloid import ReferenceSample
 class SafetyLimits:
     """Effort limits [N·m] and the bound ratios where the fall-back law takes over and hands back.
 
-    Default limits are about five times the largest torque of the Sec. 5.2 run
-    (1.9e5 and 9.7e3 N·m for any law of the paper's comparison that keeps the bound).
+    Default limits are about five and eight times the largest torques of the paper's
+    comparison among the laws that keep the bound (2.2e5 and 1.2e4 N·m, SMC's).
     """
 
     effort_limit: Vector2 = (1e6, 1e5)
@@ -66,16 +67,21 @@ class GuardedLaw:
                  alpha: Vector3) -> ControlOutput:
         # The law runs first: it is finite up to the bound (the ratio is clamped below 1
         # there), and its own e and ϑ give the ratio without evaluating ϑ(t) twice.
-        out = self.law(t, q, dq, ref, alpha)
+        try:
+            out = self.law(t, q, dq, ref, alpha)
+        except ArithmeticError:  # absurd but finite inputs (overflow): the fall-back is defined
+            out = None
         use_fallback = False
-        if self.guard_bound:
+        if out is None:
+            self.fallback_active = use_fallback = self.guard_bound
+        elif self.guard_bound:
             ratio = 1.0 - out.margin
             if self.fallback_active:
                 self.fallback_active = not ratio < self.limits.exit_ratio
             else:
                 self.fallback_active = ratio >= self.limits.enter_ratio
             use_fallback = self.fallback_active
-        if use_fallback or not (math.isfinite(out.effort[0]) and math.isfinite(out.effort[1])):
+        if out is None or use_fallback or not (math.isfinite(out.effort[0]) and math.isfinite(out.effort[1])):
             out = self.fallback(t, q, dq, ref, alpha)
             use_fallback = True
         u1, u2 = out.effort

@@ -26,6 +26,11 @@ def max_ratio(m: Metrics) -> Optional[float]:
     return None if any(r is None for r in ratios) else max(ratios)
 
 
+def _complete(m: Metrics) -> bool:
+    """No state step missing from the run (a truncated run proves nothing about the bound)."""
+    return not (m.get('missing') or {}).get('state_steps')
+
+
 def _ratio_text(name: str, m: Metrics) -> str:
     parts = []
     for j in m['joints']:
@@ -39,14 +44,15 @@ def _ratio_text(name: str, m: Metrics) -> str:
 
 def inside_bound(claim: Mapping[str, Any], runs: Mapping[str, Metrics]) -> ClaimResult:
     """Every |e_i|/ϑ_i < 1 over the whole run, for every named run (the DDCP, Eq. 9)."""
-    ok = all((max_ratio(runs[r]) or float('inf')) < 1.0 for r in claim['runs'])
+    ok = all(_complete(runs[r]) and (ratio := max_ratio(runs[r])) is not None and ratio < 1.0
+             for r in claim['runs'])
     return ClaimResult('inside_bound', claim.get('paper', ''), ok,
                        '; '.join(_ratio_text(r, runs[r]) for r in claim['runs']))
 
 
 def leaves_bound(claim: Mapping[str, Any], runs: Mapping[str, Metrics]) -> ClaimResult:
     """Some |e_i| reaches ϑ_i in every named run."""
-    ok = all((max_ratio(runs[r]) or 0.0) >= 1.0 for r in claim['runs'])
+    ok = all((ratio := max_ratio(runs[r])) is not None and ratio >= 1.0 for r in claim['runs'])
     return ClaimResult('leaves_bound', claim.get('paper', ''), ok,
                        '; '.join(_ratio_text(r, runs[r]) for r in claim['runs']))
 

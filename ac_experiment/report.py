@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Sequence
 
 from ac_experiment.claims import ClaimResult, evaluate
-from ac_experiment.experiments import Experiment, Run
+from ac_experiment.experiments import ROS_PARAMETERS, Experiment, Run
 
 
 def _fmt(value, spec: str = '.3f') -> str:
@@ -18,16 +18,25 @@ def _cell(text: str) -> str:
     return text.replace('|', '\\|')
 
 
+def _replayed(regression) -> str:
+    """Whether the law, fed the bag's states offline, gives back the recorded commands."""
+    if regression is None:
+        return '–'
+    if regression['identical']:
+        return 'identical'
+    return f"DIFFERS by {max(regression['max_abs_diff_Nm']):.3g} N·m"
+
+
 def run_table(runs: Sequence[Run], metrics: Mapping[str, Mapping[str, Any]]) -> List[str]:
     rows = ['| run | controller | plant | max e/ϑ main | max e/ϑ aux | left bound at [s] | rms e main [°] | '
-            'rms e aux [°] | max abs u main [N·m] | TV(u) [N·m/s] | α̃ max | W min |',
-            '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+            'rms e aux [°] | max abs u main [N·m] | TV(u) [N·m/s] | α̃ max | W min | law replayed |',
+            '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for run in runs:
         m = metrics.get(run.run_id)
         ctrl = run.parameters.get('ac_controller', {}).get('controller_type', 'adcbc')
         plant = run.parameters.get('ac_sim', {}).get('uncertainty_profile', 'paper_sec52')
         if m is None:
-            rows.append(f'| {run.label} | {ctrl} | {plant} | run failed | | | | | | | | |')
+            rows.append(f'| {run.label} | {ctrl} | {plant} | run failed | | | | | | | | | |')
             continue
         j1, j2 = m['joints']
         crossings = [j['first_bound_crossing_s'] for j in m['joints'] if j['first_bound_crossing_s'] is not None]
@@ -39,7 +48,7 @@ def run_table(runs: Sequence[Run], metrics: Mapping[str, Mapping[str, Any]]) -> 
                     f"{_fmt(j2['max_bound_ratio'])} | {_fmt(min(crossings) if crossings else None, '.2f')} | "
                     f"{_fmt(j1['rms_error_deg'], '.4f')} | {_fmt(j2['rms_error_deg'], '.4f')} | "
                     f"{_fmt(j1['max_abs_u_Nm'], '.4g')} | {tv:.4g} | {_fmt(alpha_max, '.3g')} | "
-                    f"{_fmt(None if w is None else w['min'], '.3f')} |")
+                    f"{_fmt(None if w is None else w['min'], '.3f')} | {_replayed(m.get('regression'))} |")
     return rows
 
 
@@ -81,7 +90,7 @@ def write_figures(section: Experiment, bags: Mapping[str, Path], out_dir: Path) 
         else:
             figure, ax = plt.subplots(figsize=(9, 4), layout='constrained')
             for run, rec in zip(runs, recorded):
-                w = assumption_margin(rec, run.controller_parameters())
+                w = assumption_margin(rec, controller_parameters(run))
                 if w is not None:
                     ax.plot(w[0], w[1], label=run.label, linewidth=1.2)
             ax.axhline(-0.5, color='k', linestyle='--', linewidth=0.8, label='−0.5 (paper, Fig. 8a)')
@@ -95,6 +104,11 @@ def write_figures(section: Experiment, bags: Mapping[str, Path], out_dir: Path) 
             plt.close(figure)
         written.append(path)
     return written
+
+
+def controller_parameters(run: Run) -> Dict[str, Any]:
+    """The run's controller parameters without those rclpy itself declares."""
+    return {k: v for k, v in run.controller_parameters().items() if k not in ROS_PARAMETERS}
 
 
 def sections(experiment: Experiment) -> List[Experiment]:

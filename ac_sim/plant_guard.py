@@ -55,9 +55,8 @@ REJECT_NOT_A_STATE = 'stamp_not_a_state'
 REJECT_TOO_OLD = 'stamp_too_old'
 REJECT_ANSWERED = 'stamp_already_answered'
 REJECT_CONFLICT = 'several_controllers'
-REJECT_WAITING = 'stamp_not_pending'
 REJECT_CATEGORIES = (REJECT_NON_FINITE, REJECT_JOINTS, REJECT_LENGTH, REJECT_FUTURE, REJECT_NOT_A_STATE,
-                     REJECT_TOO_OLD, REJECT_ANSWERED, REJECT_CONFLICT, REJECT_WAITING)
+                     REJECT_TOO_OLD, REJECT_ANSWERED, REJECT_CONFLICT)
 
 UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'  # what rmw reports before a peer's node info arrives
 

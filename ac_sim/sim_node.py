@@ -423,9 +423,13 @@ class CraneSimNode(Node):
         if w is not None:
             self._window['disturbed'] += 1
         previous = self._plant.state
-        self._plant.step(*add(u, w))
-        s = self._plant.state
-        if not all(math.isfinite(v) for v in (s.q1, s.q2, s.dq1, s.dq2)):
+        try:
+            self._plant.step(*add(u, w))
+            s = self._plant.state
+            finite = all(math.isfinite(v) for v in (s.q1, s.q2, s.dq1, s.dq2))
+        except (ValueError, ArithmeticError):  # sin/cos of inf, overflow inside a stage
+            finite = False
+        if not finite:
             # Never publish NaN: the run ends here, with the cause on the log and /diagnostics.
             self._plant.state, self._plant.step_index = previous, self._plant.step_index - 1
             self.diverged = (f'the integration diverged at t = {self._plant.stamp_ns / 1e9:.3f} s '
@@ -573,7 +577,8 @@ class CraneSimNode(Node):
 
 
 def main(args: Optional[list] = None) -> int:
-    return run_node(CraneSimNode, args, done=lambda node: node.finished)
+    return run_node(CraneSimNode, args, done=lambda node: node.finished,
+                    failed=lambda node: node.diverged is not None)
 
 
 if __name__ == '__main__':

@@ -8,7 +8,6 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from rcl_interfaces.msg import SetParametersResult  # noqa: E402,F401
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
@@ -175,3 +174,23 @@ def test_error_outside_the_bound_from_the_start_is_an_error_naming_the_parameter
     status = reports[0].status[0]
     assert status.level == DiagnosticStatus.ERROR
     assert 'bound_initial_deg' in status.message and 'main_boom_joint' in status.message
+
+
+def test_retuning_while_the_fallback_acts_keeps_the_hand_back_threshold(rig, executor, spin):
+    """κ changed while PD + gravity is in control: at |e|/ϑ = 0.95 (above the 0.9 hand-back)
+    the fall-back still answers."""
+    from ac_controller.baselines import PdGravityLaw
+    controller, harness = rig
+    bound = AdcbcLaw().bound
+    for k, ratio in enumerate((0.995, 0.95)):
+        t = k * 0.001
+        sample = CycloidTrajectory().sample(t)
+        q = (sample.position[0] + ratio * bound.evaluate(t)[0][0], sample.position[1])
+        harness.send_reference(k * 1_000_000, sample)
+        harness.send_state(k * 1_000_000, q=q, dq=sample.velocity)
+        assert spin(executor, lambda: len(harness.commands) == k + 1, timeout_sec=5.0)
+        if k == 0:
+            assert controller.set_parameters([Parameter('kappa', value=0.2)])[0].successful
+    got = effort_by_name(harness.commands[1])
+    expected = PdGravityLaw()(0.001, q, sample.velocity, sample, (0.1, 0.1, 0.1)).effort
+    assert (got['main_boom_joint'], got['aux_boom_joint']) == expected

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ac_common.parameter_spec import resolve
-from ac_controller.adcbc import AdaptiveController, AdcbcLaw, ControlOutput
+from ac_controller.adcbc import AdcbcLaw, ControlOutput
 from ac_controller.baselines import PdGravityLaw
 from ac_controller.parameters import CONTROLLER_SPECS, build_law
 from ac_controller.safety import GuardedLaw, SafetyLimits
@@ -102,3 +102,13 @@ def test_sec52_never_needs_the_guard():
     assert not any(o.fallback_active or o.saturated for o in result.outputs)
     plain = run_closed_loop(Scenario(), AdcbcLaw())
     assert np.array_equal(result.position, plain.position)
+
+
+def test_absurd_finite_inputs_give_a_finite_clipped_command():
+    """q̇ = 1e200 overflows inside the law: the fall-back answers, clipped to the limits."""
+    law = build_law(resolve(CONTROLLER_SPECS, {}))
+    q, _ = at_ratio(0.3)
+    out = law(T, q, (1e200, -1e200), REF, ALPHA)
+    assert out.fallback_active and all(math.isfinite(u) for u in out.effort)
+    assert all(abs(u) <= lim for u, lim in zip(out.effort, SafetyLimits().effort_limit))
+

@@ -37,3 +37,12 @@ def test_measured_text_carries_the_numbers():
     result, = evaluate([{'check': 'leaves_bound', 'runs': ['acbc']}],
                        {'acbc': metrics((0.61, 1.27), (None, 38.5))})
     assert '1.270' in result.measured and '38.50 s' in result.measured
+
+
+def test_a_perfect_run_is_inside_and_a_truncated_one_proves_nothing():
+    perfect = metrics((0.0, 0.0))
+    truncated = dict(metrics((0.3, 0.3)), missing={'state_steps': 1200})
+    result, = evaluate([{'check': 'inside_bound', 'runs': ['p']}], {'p': perfect})
+    assert result.passed
+    result, = evaluate([{'check': 'inside_bound', 'runs': ['t']}], {'t': truncated})
+    assert not result.passed
