@@ -15,6 +15,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError, check_value
 
@@ -36,6 +37,17 @@ LOOP_INPUT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+# The loop topics' QoS is what lockstep needs and stays fixed; the streams nobody in the
+# loop waits on (controller state, plant truth, /diagnostics) can be changed from a params
+# file, e.g. `qos_overrides./ac/controller_state.publisher.depth: 100`.
+STREAM_QOS_OVERRIDES = QoSOverridingOptions.with_default_policies()
+
+
+def fresh(profile: QoSProfile) -> QoSProfile:
+    """A copy of a shared profile: rclpy writes QoS overrides into the object it is given."""
+    return QoSProfile(history=profile.history, depth=profile.depth, reliability=profile.reliability,
+                      durability=profile.durability)
 
 # /diagnostics follows the ROS convention (diagnostic_updater): reliable, volatile.
 DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,

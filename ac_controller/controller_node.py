@@ -29,8 +29,8 @@ from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC
                                  EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC, REFERENCE_TOPIC,
                                  JointNameError, joint_indices, pick)
 from ac_common.parameter_spec import ParameterValueError, check_value
-from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, StartupError, declare_parameters,
-                           parameter_changes, run_node, stamp_to_ns)
+from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, STREAM_QOS_OVERRIDES, StartupError,
+                           declare_parameters, fresh, parameter_changes, run_node, stamp_to_ns)
 from ac_controller.adcbc import AdaptiveController, ControlOutput
 from ac_controller.parameters import CONTROLLER_SPECS, RUNTIME_TUNABLE, build_law
 from ac_controller.state_fields import state_values
@@ -93,8 +93,11 @@ class ControllerNode(Node):
         self._pending_states: Dict[int, Tuple[Tuple[float, float], Tuple[float, float]]] = {}
         self._pending_references: Dict[int, ReferenceSample] = {}
         self._command_pub = self.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
-        self._state_pub = self.create_publisher(DiagnosticArray, CONTROLLER_STATE_TOPIC, LOOP_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
+        self._state_pub = self.create_publisher(DiagnosticArray, CONTROLLER_STATE_TOPIC, fresh(LOOP_QOS),
+                                                qos_overriding_options=STREAM_QOS_OVERRIDES)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, fresh(DIAGNOSTICS_QOS),
+                                               qos_overriding_options=STREAM_QOS_OVERRIDES)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state, LOOP_INPUT_QOS)
         self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self._on_reference, LOOP_INPUT_QOS)
 

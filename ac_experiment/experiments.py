@@ -27,6 +27,11 @@ NODE_SPECS = {'ac_sim': SIM_SPECS, 'ac_trajectory': TRAJECTORY_SPECS, 'ac_contro
 ROS_PARAMETERS = {'use_sim_time'}
 
 
+def node_values(values: Mapping[str, Any]) -> Dict[str, Any]:
+    """A node's own parameters: without those rclpy declares (use_sim_time, qos_overrides.*)."""
+    return {k: v for k, v in values.items() if k not in ROS_PARAMETERS and not k.startswith('qos_overrides.')}
+
+
 class ExperimentError(ValueError):
     """An experiment file that cannot be run; the message says where and why."""
 
@@ -145,7 +150,7 @@ def _run(path: Path, experiment: str, base: Mapping[str, Dict[str, Any]], entry:
         if node not in NODE_SPECS:
             raise ExperimentError(f'{path}: unknown node {node!r} in the params file')
         try:
-            resolve(NODE_SPECS[node], {k: v for k, v in values.items() if k not in ROS_PARAMETERS})
+            resolve(NODE_SPECS[node], node_values(values))
         except ParameterValueError as exc:
             raise ExperimentError(f'{path}: run {entry["name"]!r}, node {node}: {exc}') from None
     try:
@@ -162,11 +167,9 @@ def check_initial_error(params: Mapping[str, Mapping[str, Any]]) -> None:
     Only the whole graph knows both sides (the plant's q(0), the trajectory's P(0), the
     controller's ϑ0), so this is checked where a run is put together.
     """
-    sim = resolve(SIM_SPECS, {k: v for k, v in params.get('ac_sim', {}).items() if k not in ROS_PARAMETERS})
-    trajectory = build_trajectory(resolve(TRAJECTORY_SPECS, {k: v for k, v in params.get('ac_trajectory', {}).items()
-                                                           if k not in ROS_PARAMETERS}))
-    controller = resolve(CONTROLLER_SPECS, {k: v for k, v in params.get('ac_controller', {}).items()
-                                            if k not in ROS_PARAMETERS})
+    sim = resolve(SIM_SPECS, node_values(params.get('ac_sim', {})))
+    trajectory = build_trajectory(resolve(TRAJECTORY_SPECS, node_values(params.get('ac_trajectory', {}))))
+    controller = resolve(CONTROLLER_SPECS, node_values(params.get('ac_controller', {})))
     reference = trajectory.sample(0.0).position
     for i in range(2):
         error_deg = abs(sim['initial_position_deg'][i] - math.degrees(reference[i]))

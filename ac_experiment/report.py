@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Sequence
 
 from ac_experiment.claims import ClaimResult, evaluate
-from ac_experiment.experiments import ROS_PARAMETERS, Experiment, Run
+from ac_experiment.experiments import Experiment, Run, node_values
 
 
 def _fmt(value, spec: str = '.3f') -> str:
@@ -108,7 +108,7 @@ def write_figures(section: Experiment, bags: Mapping[str, Path], out_dir: Path) 
 
 def controller_parameters(run: Run) -> Dict[str, Any]:
     """The run's controller parameters without those rclpy itself declares."""
-    return {k: v for k, v in run.controller_parameters().items() if k not in ROS_PARAMETERS}
+    return node_values(run.controller_parameters())
 
 
 def sections(experiment: Experiment) -> List[Experiment]:

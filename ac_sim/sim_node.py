@@ -68,8 +68,8 @@ from sensor_msgs.msg import JointState
 from ac_common.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES,
                                  JOINT_STATES_TOPIC, PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC)
 from ac_common.parameter_spec import ParameterValueError
-from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, StartupError, declare_parameters,
-                           ns_to_stamp, run_node, stamp_to_ns)
+from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, STREAM_QOS_OVERRIDES, StartupError,
+                           declare_parameters, fresh, ns_to_stamp, run_node, stamp_to_ns)
 from ac_sim.closed_loop import step_count
 from ac_sim.crane_model import Vector2
 from ac_sim.parameters import SIM_SPECS, build_options, build_plant
@@ -122,8 +122,11 @@ class CraneSimNode(Node):
         resend = PublisherEventCallbacks(matched=self._on_subscriber_matched)
         self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, LOOP_QOS, event_callbacks=resend)
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS, event_callbacks=resend)
-        self._truth_pub = self.create_publisher(DiagnosticArray, PLANT_TRUTH_TOPIC, LOOP_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
+        self._truth_pub = self.create_publisher(DiagnosticArray, PLANT_TRUTH_TOPIC, fresh(LOOP_QOS),
+                                                qos_overriding_options=STREAM_QOS_OVERRIDES)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, fresh(DIAGNOSTICS_QOS),
+                                               qos_overriding_options=STREAM_QOS_OVERRIDES)
         self._command_sub = self.create_subscription(
             JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_INPUT_QOS,
             event_callbacks=SubscriptionEventCallbacks(matched=lambda _status: self._check_publishers()))

@@ -194,3 +194,17 @@ def test_retuning_while_the_fallback_acts_keeps_the_hand_back_threshold(rig, exe
     got = effort_by_name(harness.commands[1])
     expected = PdGravityLaw()(0.001, q, sample.velocity, sample, (0.1, 0.1, 0.1)).effort
     assert (got['main_boom_joint'], got['aux_boom_joint']) == expected
+
+
+def test_stream_qos_can_be_overridden_from_parameters(ros_context):
+    """STYLE: QoS overridable where a user may want another profile (the out-of-loop streams)."""
+    from ac_common.interface import CONTROLLER_STATE_TOPIC
+    node = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter(f'qos_overrides.{CONTROLLER_STATE_TOPIC}.publisher.depth', value=7)])
+    try:
+        assert node._state_pub.qos_profile.depth == 7
+        assert node._command_pub.qos_profile.depth == 10000  # the loop's own QoS is fixed
+        from ac_common.ros import LOOP_QOS
+        assert LOOP_QOS.depth == 10000  # and the shared profile untouched
+    finally:
+        node.destroy_node()
