@@ -11,11 +11,11 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 
-from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC  # noqa: E402
-from ac_common.ros import LOOP_QOS, StartupError, ns_to_stamp, stamp_to_ns  # noqa: E402
+from ac_common.interface import JOINT_NAMES  # noqa: E402
+from ac_common.ros import LOOP_QOS, StartupError, stamp_to_ns  # noqa: E402
 from ac_sim.sim_node import CraneSimNode  # noqa: E402
+from fake_controller import FakeController  # noqa: E402
 
 
 @pytest.mark.parametrize('name, value, rule', [
@@ -39,24 +39,6 @@ def test_invalid_parameter_exits_with_code_2_and_says_why():
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert "'dt'" in proc.stderr + proc.stdout
-
-
-class FakeController:
-    """Answers nothing by itself: the test sends each command explicitly."""
-
-    def __init__(self, context):
-        self.node = rclpy.create_node('fake_controller', context=context)
-        self.states = []
-        self.node.create_subscription(JointState, JOINT_STATES_TOPIC,
-                                      lambda m: self.states.append(m), LOOP_QOS)
-        self.pub = self.node.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
-
-    def send(self, stamp_ns, names, effort):
-        msg = JointState()
-        ns_to_stamp(stamp_ns, msg.header.stamp)
-        msg.name = list(names)
-        msg.effort = list(effort)
-        self.pub.publish(msg)
 
 
 @pytest.mark.parametrize('stamp_ns, names, effort', [
