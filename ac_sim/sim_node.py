@@ -573,10 +573,13 @@ class CraneSimNode(Node):
 
         After a SIGINT the context is already shut down and nothing can be acknowledged.
         """
-        if not self.context.ok():
-            return
         for pub in (self._clock_pub, self._state_pub, self._truth_pub):
-            pub.wait_for_all_acked(timeout=Duration(nanoseconds=int(timeout_sec * 1e9)))
+            if not self.context.ok():
+                return
+            try:
+                pub.wait_for_all_acked(timeout=Duration(nanoseconds=int(timeout_sec * 1e9)))
+            except RCLError:  # a SIGINT shut the context down during the wait
+                return
 
 
 def main(args: Optional[list] = None) -> int:
