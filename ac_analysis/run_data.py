@@ -16,7 +16,7 @@ import numpy as np
 from ac_analysis.bag_reader import BagReader
 from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC, EFFORT_COMMAND_TOPIC,
                                  JOINT_NAMES, JOINT_STATES_TOPIC, PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC,
-                                 REFERENCE_TOPIC, joint_indices, pick)
+                                 REFERENCE_TOPIC, joint_indices, pick, stamp_to_ns)
 from ac_controller.state_fields import parse_state_values
 
 ANALYSED_TOPICS = (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC,
@@ -53,7 +53,7 @@ class RecordedRun:
 
 
 def stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return stamp_to_ns(header.stamp)
 
 
 def _series(rows: List[Tuple[int, Dict[str, Sequence[float]]]]) -> Optional[StampedSeries]:

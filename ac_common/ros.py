@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
+from ac_common.interface import ns_to_stamp, stamp_to_ns  # noqa: F401  (re-exported for the nodes)
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError, check_value
 
 # Every topic the nodes publish per step.  Reliable: nothing may be lost.  Transient local
@@ -136,16 +137,6 @@ def _python_value(value: Any) -> Any:
 def parameter_changes(params: Iterable[Parameter]) -> Dict[str, Any]:
     """{name: python value} for a set-parameters callback."""
     return {p.name: _python_value(p.value) for p in params}
-
-
-def stamp_to_ns(stamp) -> int:
-    """builtin_interfaces/Time → integer nanoseconds (exact)."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def ns_to_stamp(ns: int, stamp) -> None:
-    """Write integer nanoseconds into a builtin_interfaces/Time."""
-    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
 
 
 def make_executor():

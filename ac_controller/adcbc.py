@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Tuple
 
 from ac_controller.performance_bound import PerformanceBound
-from ac_sim.crane_model import (CraneParameters, NANOSECONDS_PER_SECOND, NOMINAL_PARAMETERS, mass_matrix,
+from ac_sim.crane_model import (CraneParameters, NANOSECONDS_PER_SECOND, NOMINAL_PARAMETERS, bias_forces, mass_matrix,
                                 stamp_seconds)
 from ac_trajectory.cycloid import ReferenceSample
 
@@ -155,15 +155,11 @@ def constraint_based_effort(tr: Transformed, q: Vector2, dq: Vector2, alpha: Vec
     xi1, xi2 = gains.servo_gain
     b1, b2 = -xi1 * dx1, -xi2 * dx2  # Eq. 18
 
-    # Mᴺ a + Cᴺ q̇ + Gᴺ = Xᴺ ẋ + Ψᴺ, written out (Appendix A) to stay in plain floats.
+    # Mᴺ a + Cᴺ q̇ + Gᴺ = Xᴺ ẋ + Ψᴺ, with the plant model's own C q̇ + G (Appendix A).
     a1, a2 = tr.accel
-    m, m2, big_l, small_l, g = (model.container_mass, model.aux_boom_mass,
-                                model.main_boom_length, model.aux_boom_length, model.gravity)
-    ks2 = small_l * big_l * (2.0 * m + m2) * math.sin(q[1])
-    grav_aux = -0.5 * g * small_l * (2.0 * m + m2) * math.cos(q[0] + q[1])
-    grav_main = g * big_l * math.cos(q[0]) * (m + 0.5 * model.main_boom_mass + m2) + grav_aux
-    h1 = m11 * a1 + m12 * a2 + ks2 * dq[1] * (dq[0] + 0.5 * dq[1]) + grav_main
-    h2 = m21 * a1 + m22 * a2 - 0.5 * ks2 * dq[0] * dq[0] + grav_aux
+    c1, c2 = bias_forces(model, q[0], q[1], dq[0], dq[1])
+    h1 = m11 * a1 + m12 * a2 + c1
+    h2 = m21 * a1 + m22 * a2 + c2
 
     tau1 = (t11 * b1 + t12 * b2 + h1, t21 * b1 + t22 * b2 + h2)  # Eq. 21
     eps1, eps2 = dx1 + xi1 * x1, dx2 + xi2 * x2  # Eq. 22

@@ -30,7 +30,7 @@ from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC
                                  JointNameError, joint_indices, pick)
 from ac_common.parameter_spec import ParameterValueError, check_value
 from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, STREAM_QOS_OVERRIDES, StartupError,
-                           declare_parameters, fresh, parameter_changes, run_node, stamp_to_ns)
+                           declare_parameters, fresh, ns_to_stamp, parameter_changes, run_node, stamp_to_ns)
 from ac_controller.adcbc import AdaptiveController, ControlOutput
 from ac_controller.parameters import CONTROLLER_SPECS, RUNTIME_TUNABLE, build_law
 from ac_controller.state_fields import state_values
@@ -184,8 +184,9 @@ class ControllerNode(Node):
 
     @staticmethod
     def _state_header(stamp_ns: int) -> Time:
-        sec, nanosec = divmod(stamp_ns, NANOSECONDS_PER_SECOND)
-        return Time(sec=sec, nanosec=nanosec)
+        stamp = Time()
+        ns_to_stamp(stamp_ns, stamp)
+        return stamp
 
     def _level(self, out: ControlOutput) -> bytes:
         if not out.transformed.inside_bound or out.fallback_active:
