@@ -1,15 +1,24 @@
 """Speed figures of the stack, printed in one run (a benchmark, not a test).
 
-    .venv/bin/python benchmarks/benchmark.py [--graph-seconds 5]
+    .venv/bin/python benchmarks/benchmark.py [--graph-seconds 5] [--only FIGURE ...]
 
-1. the ADCBC law, µs per call;
-2. the offline 60 s Sec. 5.2 scenario, wall time;
-3. the node graph, wall time per lockstep step: three nodes in one process, and three
-   processes (this one hosts the plant);
-4. a bare rclpy ping-pong across two processes with the same message type
-   (sensor_msgs/JointState out and back, same QoS and executor), measured in the same
-   run, and the ratio of the graph's step to one ping-pong round trip.
-Targets (issue #2): law ≤ 10 µs, offline ≤ 1.5 s, graph ≤ 1.5 × ping-pong per step.
+1. law: the ADCBC law, µs per call;
+2. offline: the offline 60 s Sec. 5.2 scenario, wall time;
+3. graph: the node graph, wall time per lockstep step: three nodes in one process, and
+   three processes (this one hosts the plant); a bare rclpy ping-pong across two
+   processes with the same message type (sensor_msgs/JointState out and back, same QoS
+   and executor), measured in the same run, and the ratio of the graph's step to one
+   ping-pong round trip;
+4. recorder: `ac_record` as a process, fed the lockstep rate (3000 steps/s × 5 stack
+   messages = 15000 msg/s) by a busy loop on five topics: the rate reached, and losses;
+5. realtime: `ac_sim` in realtime mode (dt = 10 ms) held by a stand-in controller in this
+   process: steps taken (and scheduled, dropped ones included) per wall-clock step;
+6. replay: `ac_replay --rate 4` of a 2 s bag: the received span against the recorded
+   span / rate.
+Targets: law ≤ 10 µs, offline ≤ 1.5 s, graph ≤ 1.5 × ping-pong per step, recorder
+≥ 0.9 × 15000 msg/s with nothing lost, realtime 0.7–1.3 steps per wall step, replay
+pacing error ≤ 10 %.  The tests assert only behaviour (nothing lost, order, the watchdog,
+pacing at all); these rates depend on the machine's load, so they are measured here.
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import timeit
 from pathlib import Path
@@ -32,11 +42,14 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 if not os.environ.get('ROS_DOMAIN_ID'):
     os.environ['ROS_DOMAIN_ID'] = str(claim_domains(1)[0])
 
+from ac_common.interface import JOINT_NAMES  # noqa: E402
 from ac_common.parameter_spec import resolve  # noqa: E402
 from ac_controller.adcbc import AdcbcLaw  # noqa: E402
 from ac_controller.parameters import CONTROLLER_SPECS, build_law  # noqa: E402
 from ac_experiment.graph import graph_environment, node_command  # noqa: E402
 from ac_sim.closed_loop import Scenario, run_closed_loop  # noqa: E402
+from ac_sim.crane_model import NOMINAL_PARAMETERS  # noqa: E402
+from ac_sim.plant_guard import safe_effort  # noqa: E402
 from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
 
 PONG = '''
@@ -157,27 +170,215 @@ def ping_pong_us(round_trips: int) -> float:
         pong.wait(timeout=30)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--graph-seconds', type=float, default=5.0,
-                        help='simulated seconds per node-graph measurement (1 kHz steps)')
-    args = parser.parse_args()
-    steps = int(args.graph_seconds * 1000)
+LOCKSTEP_MSG_RATE = 15000.0   # 3000 steps/s × 5 stack messages per step
+RECORD_TOPICS = [f'/bench/record_{k}' for k in range(5)]
+RT_DT = 0.01                  # realtime step of the figure (and of the realtime tests)
+HOLD_DAMPING = (6e6, 1.1e5)   # the stand-in controller brakes the joints
+REPLAY_STEP_NS = 20_000_000   # 20 ms between recorded messages
+REPLAY_MESSAGES = 100         # the bag spans 1.98 s
+REPLAY_RATE = 4.0
 
-    law = law_us_per_call(AdcbcLaw())
-    print(f'control law (ADCBC alone):      {law:8.2f} µs per call        (target ≤ 10)')
-    guarded = law_us_per_call(build_law(resolve(CONTROLLER_SPECS, {})))
-    print(f'control law as the node runs it:{guarded:8.2f} µs per call        (with the safety layer)')
-    offline = offline_seconds()
-    print(f'offline 60 s scenario:          {offline:8.2f} s wall           (target ≤ 1.5)')
-    in_process = graph_step_us(args.graph_seconds, separate_processes=False)
+
+def _joint_state():
+    from sensor_msgs.msg import JointState
+    return JointState(name=list(JOINT_NAMES), position=[1.0, 2.0], velocity=[0.1, 0.2], effort=[3.0, 4.0])
+
+
+def _start_recorder(bag_dir: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-m', 'ac_bag.record_node', '-o', str(bag_dir), *RECORD_TOPICS],
+                            env=graph_environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _publish_paced(publishers, msg, rate: float, seconds: float) -> float:
+    """Publish round-robin at `rate` from a busy loop; returns the rate reached [msg/s]."""
+    total = int(rate * seconds)
+    start = time.monotonic()
+    for i in range(total):
+        while time.monotonic() < start + i / rate:
+            pass   # a busy loop, as a lockstep loop would publish
+        msg.header.stamp.sec = i
+        publishers[i % len(publishers)].publish(msg)
+    return total / (time.monotonic() - start)
+
+
+def recorder_rate(seconds: float = 2.0):
+    """(msg/s reached, messages published, messages in the bag) of ac_record at the lockstep rate."""
+    import rclpy
+    import yaml
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import JointState
+    from ac_common.ros import LOOP_QOS
+
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'bag'
+        proc = _start_recorder(bag)
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        try:
+            node = rclpy.create_node('bench_record_source', context=context)
+            publishers = [node.create_publisher(JointState, t, LOOP_QOS) for t in RECORD_TOPICS]
+            deadline = time.monotonic() + 30.0
+            while not all(p.get_subscription_count() > 0 for p in publishers):
+                if time.monotonic() > deadline:
+                    raise RuntimeError('ac_record did not subscribe within 30 s')
+                time.sleep(0.01)   # matching runs on DDS threads
+            reached = _publish_paced(publishers, _joint_state(), LOCKSTEP_MSG_RATE, seconds)
+            for p in publishers:
+                p.wait_for_all_acked(Duration(seconds=10))
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=60)
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        return reached, int(LOCKSTEP_MSG_RATE * seconds), int(info['message_count'])
+
+
+def realtime_ratio(seconds: float = 3.0):
+    """(steps taken, steps scheduled) per wall-clock step of ac_sim in realtime mode."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
+    from ac_common.ros import LOOP_QOS
+    from ac_sim.sim_node import CraneSimNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    ex = make_executor_for(context)
+    try:
+        sim = CraneSimNode(context=context, parameter_overrides=[
+            Parameter('mode', value='realtime'), Parameter('dt', value=RT_DT),
+            Parameter('duration', value=seconds + 60.0), Parameter('command_timeout', value=1.0)])
+        hold = rclpy.create_node('bench_hold_controller', context=context)
+        command = hold.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
+
+        def on_state(msg):
+            # Answer every state with the hold Gᴺ(q) − D q̇, so the crane stays put.
+            q = tuple(msg.position[msg.name.index(n)] for n in JOINT_NAMES)
+            dq = tuple(msg.velocity[msg.name.index(n)] for n in JOINT_NAMES)
+            msg.effort = list(safe_effort(NOMINAL_PARAMETERS, q, dq, HOLD_DAMPING))
+            msg.position, msg.velocity = [], []
+            command.publish(msg)
+        hold.create_subscription(JointState, JOINT_STATES_TOPIC, on_state, LOOP_QOS)
+        ex.add_node(sim)
+        ex.add_node(hold)
+        if not spin_until(ex, lambda: sim.step_index > 0, 60.0):
+            raise RuntimeError('the realtime loop did not start within 60 s')
+        t0, k0, d0 = time.monotonic(), sim.step_index, sim.dropped_steps
+        spin_until(ex, lambda: time.monotonic() >= t0 + seconds, seconds + 10.0)
+        wall_steps = (time.monotonic() - t0) / RT_DT
+        taken = sim.step_index - k0
+        return taken / wall_steps, (taken + sim.dropped_steps - d0) / wall_steps
+    finally:
+        for node in list(ex.get_nodes()):
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _write_replay_bag(bag_dir: Path) -> None:
+    from rclpy.serialization import serialize_message
+    from ac_bag.bagmeta import OfferedQos
+    from ac_bag.mcap_writer import BagWriter
+    from ac_bag.msgdef import message_definition, type_hash
+
+    t = 'sensor_msgs/msg/JointState'
+    writer = BagWriter(bag_dir)
+    channel = writer.add_topic('/bench/replayed', t, message_definition(t), type_hash(t),
+                               [OfferedQos(reliability='reliable', durability='volatile')])
+    msg = _joint_state()
+    for i in range(REPLAY_MESSAGES):
+        msg.header.stamp.sec = i
+        writer.write(channel, i * REPLAY_STEP_NS, i * REPLAY_STEP_NS, serialize_message(msg))
+    writer.close()
+
+
+def replay_pacing_error() -> float:
+    """(received span − recorded span / rate) / (recorded span / rate) of ac_replay."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    arrivals = []
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'bag'
+        _write_replay_bag(bag)
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        ex = make_executor_for(context)
+        try:
+            node = rclpy.create_node('bench_replay_sink', context=context)
+            node.create_subscription(JointState, '/bench/replayed', lambda m: arrivals.append(time.monotonic()), 1000)
+            ex.add_node(node)
+            proc = subprocess.Popen([sys.executable, '-m', 'ac_bag.replay_node', str(bag), '--rate',
+                                     str(REPLAY_RATE), '--wait-for-subscribers', '--wait-timeout', '30'],
+                                    env=graph_environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            try:
+                spin_until(ex, lambda: len(arrivals) >= REPLAY_MESSAGES, 90.0)
+            finally:
+                proc.wait(timeout=60)
+        finally:
+            for n in list(ex.get_nodes()):
+                n.destroy_node()
+            rclpy.try_shutdown(context=context)
+    if len(arrivals) < REPLAY_MESSAGES:
+        raise RuntimeError(f'replay delivered {len(arrivals)} of {REPLAY_MESSAGES} messages')
+    expected = (REPLAY_MESSAGES - 1) * REPLAY_STEP_NS * 1e-9 / REPLAY_RATE
+    return (arrivals[-1] - arrivals[0]) / expected - 1.0
+
+
+def print_law_and_offline(figures) -> None:
+    if 'law' in figures:
+        law = law_us_per_call(AdcbcLaw())
+        print(f'control law (ADCBC alone):      {law:8.2f} µs per call        (target ≤ 10)')
+        guarded = law_us_per_call(build_law(resolve(CONTROLLER_SPECS, {})))
+        print(f'control law as the node runs it:{guarded:8.2f} µs per call        (with the safety layer)')
+    if 'offline' in figures:
+        offline = offline_seconds()
+        print(f'offline 60 s scenario:          {offline:8.2f} s wall           (target ≤ 1.5)')
+
+
+def print_graph(graph_seconds: float) -> None:
+    steps = int(graph_seconds * 1000)
+    in_process = graph_step_us(graph_seconds, separate_processes=False)
     print(f'node graph, one process:        {in_process:8.1f} µs per step  → 60 s in {in_process * 0.06:5.1f} s')
-    across = graph_step_us(args.graph_seconds, separate_processes=True)
+    across = graph_step_us(graph_seconds, separate_processes=True)
     print(f'node graph, three processes:    {across:8.1f} µs per step  → 60 s in {across * 0.06:5.1f} s'
           f'  (target ≤ 15 s)')
     ping = ping_pong_us(steps)
     print(f'bare ping-pong, two processes:  {ping:8.1f} µs per round trip')
     print(f'graph step / ping-pong:         {across / ping:8.2f} ×                (target ≤ 1.5)')
+
+
+def print_transport(figures) -> None:
+    if 'recorder' in figures:
+        reached, published, recorded = recorder_rate()
+        print(f'recorder at the lockstep rate:  {reached:8.0f} msg/s reached, {published - recorded} of '
+              f'{published} lost  (target ≥ {0.9 * LOCKSTEP_MSG_RATE:.0f}, none lost)')
+    if 'realtime' in figures:
+        taken, scheduled = realtime_ratio()
+        print(f'realtime plant, dt = 10 ms:     {taken:8.2f} steps per wall step  ({scheduled:.2f} scheduled; '
+              f'target 0.7–1.3)')
+    if 'replay' in figures:
+        error = replay_pacing_error()
+        print(f'replay pacing at --rate 4:      {100 * error:+8.1f} % of the recorded span / rate'
+              f'  (target within ±10)')
+
+
+FIGURES = ('law', 'offline', 'graph', 'recorder', 'realtime', 'replay')
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--graph-seconds', type=float, default=5.0,
+                        help='simulated seconds per node-graph measurement (1 kHz steps)')
+    parser.add_argument('--only', nargs='+', choices=FIGURES, default=list(FIGURES), metavar='FIGURE',
+                        help=f'measure only these figures ({", ".join(FIGURES)}; default: all)')
+    args = parser.parse_args()
+    figures = set(args.only)
+    print_law_and_offline(figures)
+    if 'graph' in figures:
+        print_graph(args.graph_seconds)
+    print_transport(figures)
 
 
 if __name__ == '__main__':

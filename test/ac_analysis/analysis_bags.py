@@ -25,12 +25,20 @@ from ac_common.parameter_spec import resolve
 from ac_controller.parameters import CONTROLLER_SPECS, build_law
 from ac_controller.state_fields import state_values
 from ac_sim.closed_loop import Scenario, run_closed_loop
+from rosbag2_samples import rosbag2_samples
 
 STEPS = 2000  # 2 s at 1 ms
 LATENCY_NS = 150_000  # receive time = stamp + latency (log_time of the recorder)
-SAMPLES = Path('/work/shared/rosbag2-samples')
 
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def __getattr__(name):
+    # SAMPLES is looked up when a test module imports it: a missing copy fails the
+    # modules that use the samples (an error at collection, never a skip), not the others.
+    if name == 'SAMPLES':
+        return rosbag2_samples()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
 def msgdef(type_name: str) -> str:

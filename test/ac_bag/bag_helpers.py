@@ -11,9 +11,17 @@ from pathlib import Path
 from typing import Callable, Dict, List
 
 from ac_common.interface import JOINT_NAMES, STACK_TOPICS
+from rosbag2_samples import rosbag2_samples
 
 REPO = Path(__file__).resolve().parents[2]
-SAMPLES = Path('/work/shared/rosbag2-samples')
+
+
+def __getattr__(name):
+    # SAMPLES is looked up when a test module imports it: a missing copy fails the
+    # modules that use the samples (an error at collection, never a skip), not the others.
+    if name == 'SAMPLES':
+        return rosbag2_samples()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 
 def subprocess_env():

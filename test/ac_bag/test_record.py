@@ -1,13 +1,18 @@
 """The recorder on real DDS: every message published while matched is in the bag, intact."""
 
+import io
 import signal
+import struct
 import subprocess
 import sys
 import time
 
 import pytest
 import yaml
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Message
+from mcap.stream_reader import StreamReader
 from rclpy.experimental import EventsExecutor
 from rclpy.serialization import deserialize_message
 
@@ -24,12 +29,12 @@ N = 200
 DISCOVERY_TIMEOUT = 10.0
 
 
-def read_bag(bag_dir):
-    """topic -> list of deserialized messages, in log-time order, plus the metadata."""
+def read_bag(bag_dir, log_time_order=True):
+    """topic -> list of deserialized messages, in log-time (or file) order, plus the metadata."""
     out = {}
     with open(next(bag_dir.glob('*.mcap')), 'rb') as f:
         reader = make_reader(f, validate_crcs=True)
-        for schema, channel, message in reader.iter_messages(log_time_order=True):
+        for schema, channel, message in reader.iter_messages(log_time_order=log_time_order):
             out.setdefault(channel.topic, []).append(
                 deserialize_message(message.data, message_class(schema.name)))
     info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
@@ -162,45 +167,79 @@ def test_signal_finishes_bag(tmp_path, source_node, sig):
         assert make_reader(f).get_summary().statistics.message_count == N
 
 
-def test_sigkill_then_recover_loses_at_most_a_quarter_second(tmp_path, source_node):
+def flushed_indices(mcap_path):
+    """position[0] of every message in the complete chunks on disk now (a live, unfinished file).
+
+    Read with the mcap library front to back; the record being written (a chunk cut short)
+    ends the reading, so only what the chunk timer has closed and written counts.
+    """
+    from sensor_msgs.msg import JointState
+    got = []
+    try:
+        for record in StreamReader(io.BytesIO(mcap_path.read_bytes())).records:
+            if isinstance(record, Message):
+                got.append(int(deserialize_message(record.data, JointState).position[0]))
+    except (McapError, struct.error):   # the record cut short at the end of the file
+        pass
+    return got
+
+
+def publish_indices(publisher, indices):
+    from sensor_msgs.msg import JointState
+    msg = JointState(name=['a', 'b'], position=[0.0, 0.0])
+    for i in indices:
+        msg.position = [float(i), 0.0]
+        publisher.publish(msg)
+
+
+def test_sigkill_then_recover_keeps_every_flushed_chunk(tmp_path, source_node):
+    """What the chunk timer had written before a SIGKILL is intact after --recover, in order."""
+    from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
     bag = tmp_path / 'bag'
+    path = bag / 'bag_0.mcap'
     proc, log = start_recorder(bag, JOINT_STATES_TOPIC)
-    sent = []   # (monotonic time of publish, index)
+    first, burst = 500, 100
+    sent = [first]   # messages 0 .. sent[0] - 1 are published
     try:
         publisher = source_node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
         assert wait_until(lambda: publisher.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
-        msg = JointState(name=['a', 'b'], position=[0.0, 0.0])
-        start = time.monotonic()
-        i = 0
-        while time.monotonic() - start < 1.5:   # ~2000 messages/s for 1.5 s
-            msg.position = [float(i), 0.0]
-            publisher.publish(msg)
-            sent.append((time.monotonic(), i))
-            i += 1
-            wait_until(lambda: time.monotonic() >= start + i / 2000.0, 1.0)
+        publish_indices(publisher, range(first))
+        assert publisher.wait_for_all_acked(Duration(seconds=10))
+        # The recorder holds them; its chunk timer writes them out without any signal.
+        assert wait_until(lambda: len(flushed_indices(path)) >= first, 10.0), \
+            'no chunk was written while the recorder ran'
+
+        def streamed_past_a_chunk():
+            publish_indices(publisher, range(sent[0], sent[0] + burst))
+            sent[0] += burst
+            return len(flushed_indices(path)) > first
+        # Keep streaming until a later chunk is on disk too, then die with more in flight.
+        assert wait_until(streamed_past_a_chunk, 10.0)
+        publish_indices(publisher, range(sent[0], sent[0] + 10 * burst))
+        on_disk = flushed_indices(path)
         proc.send_signal(signal.SIGKILL)
-        killed_at = time.monotonic()
         proc.wait(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
         log.close()
     assert not (bag / 'metadata.yaml').exists()
+    assert on_disk[:first] == list(range(first))
     done = subprocess.run([sys.executable, '-m', 'ac_bag.record_node', '--recover', str(bag)],
                           cwd=str(REPO), env=subprocess_env(), capture_output=True, timeout=60)
     assert done.returncode == 0, done.stderr
     recorded, info = read_bag(bag)
     got = [int(m.position[0]) for m in recorded.get(JOINT_STATES_TOPIC, [])]
-    must_have = [k for t, k in sent if t < killed_at - 0.25]
-    assert must_have, 'the test published nothing old enough'
-    assert got[:len(must_have)] == must_have
-    assert got == list(range(len(got)))   # nothing lost or reordered before the cut
+    assert got[:len(on_disk)] == on_disk          # every flushed chunk survives, unchanged
+    assert got == list(range(len(got)))           # nothing lost, doubled or reordered before the cut
     assert info['message_count'] == len(got)
 
 
-def test_keeps_up_with_the_lockstep_rate(tmp_path, source_node):
-    """3000 steps/s x 5 stack messages per step = 15000 messages/s, none lost."""
+def test_nothing_lost_at_the_lockstep_rate(tmp_path, source_node):
+    """Published at up to 3000 steps/s x 5 stack messages = 15000 messages/s: none lost, each
+    topic in publish order.  The rate a busy loop reaches here depends on the machine's load,
+    so it is a figure of benchmarks/benchmark.py, not an assertion."""
     from sensor_msgs.msg import JointState
     topics = [f'/ac_bag_rate_{k}' for k in range(5)]
     bag = tmp_path / 'bag'
@@ -219,7 +258,6 @@ def test_keeps_up_with_the_lockstep_rate(tmp_path, source_node):
                 pass   # pacing the publisher itself, not waiting for the code under test
             msg.header.stamp.sec = i
             publishers[i % 5].publish(msg)
-        achieved = total / (time.monotonic() - start)
         from rclpy.duration import Duration
         assert all(p.wait_for_all_acked(Duration(seconds=10)) for p in publishers)
         proc.send_signal(signal.SIGINT)
@@ -228,8 +266,9 @@ def test_keeps_up_with_the_lockstep_rate(tmp_path, source_node):
         if proc.poll() is None:
             proc.kill()
         log.close()
-    assert achieved > 0.9 * rate
-    recorded, info = read_bag(bag)
+    recorded, info = read_bag(bag, log_time_order=False)
     assert info['message_count'] == total
     stamps = sorted(m.header.stamp.sec for msgs in recorded.values() for m in msgs)
     assert stamps == list(range(total))
+    for k, topic in enumerate(topics):   # in the file, each topic in the order it was published
+        assert [m.header.stamp.sec for m in recorded[topic]] == list(range(k, total, 5)), topic

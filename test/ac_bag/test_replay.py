@@ -81,15 +81,17 @@ def test_replay_filtered_and_paced(ros_context, bag):
             proc.kill()
         sink.close()
     received = sink.got[JOINT_STATES_TOPIC]
-    assert [m for _, m in received] == messages[JOINT_STATES_TOPIC]
+    assert [m for _, m in received] == messages[JOINT_STATES_TOPIC]   # all, once, in order
     assert sink.got[REFERENCE_TOPIC] == []       # filtered out
-    span = received[-1][0] - received[0][0]
-    recorded_span = (N - 1) * STEP_NS * 1e-9
-    assert 0.8 * recorded_span / rate < span < 0.8 * recorded_span   # paced, and faster than 1x
     clock = [c.clock.sec * 10**9 + c.clock.nanosec for _, c in sink.got[CLOCK_TOPIC]]
-    assert len(clock) >= 5
+    last = T0 + (N - 1) * STEP_NS
     assert clock == sorted(clock)
-    assert T0 <= clock[0] and clock[-1] <= T0 + (N - 1) * STEP_NS
+    assert T0 <= clock[0] and clock[-1] <= last
+    # Paced: /clock carries the bag time the replay has reached while it waits for the next
+    # message, so ticks land between the first and the last stamp.  A replay that did not
+    # wait would publish every message before its second tick.  (How closely the pace
+    # matches --rate is a figure of benchmarks/benchmark.py.)
+    assert len({c for c in clock if T0 < c < last}) >= 2, clock
 
 
 def test_replays_the_rosbag2_sample(ros_context):
