@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from ac_controller.adcbc import AdcbcLaw
+from ac_controller.adcbc import AdcbcLaw, ControllerGains
 from ac_controller.performance_bound import PerformanceBound
 from ac_sim.closed_loop import ClosedLoopResult, Scenario, paper_initial_state, run_closed_loop, step_count
 from ac_sim.crane_model import CraneParameters, CraneState, make_profile, rk4_step
@@ -177,3 +177,14 @@ def test_sec52_run_is_deterministic(sec52_run):
     again = run_closed_loop(Scenario(), AdcbcLaw())
     for name in ('stamp_ns', 'position', 'velocity', 'reference', 'bound', 'effort', 'alpha'):
         np.testing.assert_array_equal(getattr(sec52_run, name), getattr(again, name))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('kappa', [0.05, 0.1, 0.5, 1.0])
+def test_fig9_bound_holds_for_every_kappa(kappa):
+    """Fig. 9 / Remark 11: κ only tunes the effort; the DDCP (Eq. 9) holds for each κ of the
+    paper on the Sec. 5.2 plant, for the whole 60 s, with α̃ > 0 (Eq. 34)."""
+    r = run_closed_loop(Scenario(), AdcbcLaw(gains=ControllerGains(kappa=kappa)))
+    assert r.stamp_ns[-1] == 60_000_000_000
+    assert np.all(r.max_bound_ratio() < 1.0), (kappa, r.max_bound_ratio().max(axis=0))
+    assert np.all(np.isfinite(r.effort)) and np.all(r.alpha > 0.0)
