@@ -8,13 +8,15 @@ terminal, and with --json to a file; --plot overlays the runs in one figure.
 --params-file is a ROS 2 params YAML (node `ac_controller`, `/**` honoured): the
 regression check builds the law from it, and bags without /ac/controller_state take ϑ
 from it (without it their bound ratio is unavailable).  Exit status 0, 1 when a bag or
-the params cannot be used, 2 on bad arguments.
+the params cannot be used, 2 on bad arguments.  An error is one line that names the bag
+(or file) and what is wrong with it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
 import warnings
 from pathlib import Path
@@ -23,10 +25,10 @@ from typing import Any, Dict, List, Optional, Sequence
 import yaml
 from mcap.exceptions import McapError
 
-from ac_analysis.bag_reader import UndecodableTopicWarning
+from ac_analysis.bag_reader import BagError, UndecodableTopicWarning
 from ac_analysis.metrics import RAD_TO_DEG, RunMetrics
 from ac_analysis.regression import RegressionResult, controller_parameters, regression_check
-from ac_analysis.run_data import load_run
+from ac_analysis.run_data import RecordedRun, load_run
 from ac_analysis.summary import assumption_margin, summarize, tracking
 from ac_common.parameter_spec import resolve
 from ac_controller.parameters import CONTROLLER_SPECS, build_bound
@@ -47,6 +49,28 @@ def build_parser() -> argparse.ArgumentParser:
                         help='controller parameters (ROS 2 params YAML) for --regression and for ϑ of bags '
                              'without /ac/controller_state; default: the controller defaults for --regression')
     return parser
+
+
+# What reading a bag or a params file may raise.  BagError, AnalysisError, JointNameError,
+# ParameterValueError and CRC errors are ValueErrors.
+READ_ERRORS = (OSError, ValueError, McapError, yaml.YAMLError, struct.error, EOFError)
+
+
+def describe(exc: BaseException) -> str:
+    """An exception as one line; never empty (some mcap errors carry no message)."""
+    text = ' '.join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def load_bag(bag: Path) -> RecordedRun:
+    """load_run, with an error that names the bag."""
+    try:
+        return load_run(bag)
+    except BagError:
+        raise
+    except READ_ERRORS as exc:
+        text = describe(exc)
+        raise BagError(text if str(bag) in text else f'{bag}: {text}') from None
 
 
 def _fmt(value: Optional[float], spec: str) -> str:
@@ -93,7 +117,7 @@ def analyze(bags: Sequence[Path], labels: Sequence[str], params_file: Optional[P
     """Load, measure, check and plot; returns the JSON document and prints nothing."""
     params = controller_parameters(params_file)
     bound = build_bound(resolve(CONTROLLER_SPECS, params)) if params_file is not None else None
-    runs = [load_run(b) for b in bags]
+    runs = [load_bag(b) for b in bags]
     trackings = [tracking(r, bound) for r in runs]
     metrics = [summarize(r, bound) for r in runs]
     regressions = [regression_check(r, params) if regression else None for r in runs]
@@ -130,9 +154,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             document = analyze(args.bags, labels, args.params_file, args.regression, args.plot)
         for w in caught:
             print(f'ac_analyze: warning: {w.message}', file=sys.stderr)
-    # BagError, AnalysisError, JointNameError, ParameterValueError and CRC errors are ValueErrors.
-    except (OSError, ValueError, McapError, yaml.YAMLError) as exc:
-        print(f'ac_analyze: error: {exc}', file=sys.stderr)
+    except READ_ERRORS as exc:
+        print(f'ac_analyze: error: {describe(exc)}', file=sys.stderr)
         return 1
     print(document.pop('table'))
     if args.json is not None:

@@ -6,20 +6,26 @@ file.  Messages are decoded from the `ros2msg` schemas stored in the file itself
 whose schema cannot be decoded (not CDR/ros2msg, or a definition the parser rejects) is
 skipped with an `UndecodableTopicWarning` and listed in `BagReader.skipped`; the other
 topics are still read.  Files are read linearly with chunk and data-section CRCs checked.
+A file that is not a bag, or is empty or cut short (a recorder killed, a full disk), is a
+BagError naming the file and what is wrong with it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import struct
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional
 
 import yaml
+from mcap.exceptions import EndOfFile, InvalidMagic
 from mcap.reader import NonSeekingReader
 from mcap_ros2.decoder import DecoderFactory
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 class BagError(ValueError):
@@ -55,19 +61,47 @@ def mcap_files(path: Path) -> List[Path]:
         raise BagError(f'{path}: no such bag')
     metadata = path / 'metadata.yaml'
     if metadata.is_file():
-        info = (yaml.safe_load(metadata.read_text()) or {}).get('rosbag2_bagfile_information') or {}
+        info = read_metadata(metadata)
         storage = info.get('storage_identifier', 'mcap')
         if storage != 'mcap':
             raise BagError(f'{path}: storage {storage!r} is not supported, only mcap')
         files = [path / p for p in info.get('relative_file_paths') or []]
+        if not files:
+            raise BagError(f'{metadata}: lists no bag file (relative_file_paths is empty)')
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
             raise BagError(f'{path}: metadata.yaml lists missing files {missing}')
     else:
         files = sorted(path.glob('*.mcap'))
     if not files:
-        raise BagError(f'{path}: the bag has no MCAP file')
+        raise BagError(f'{path}: the bag has no MCAP file (and no metadata.yaml)')
     return files
+
+
+def read_metadata(metadata: Path) -> Dict[str, Any]:
+    """The `rosbag2_bagfile_information` mapping of a metadata.yaml, or a BagError saying why not."""
+    try:
+        loaded = yaml.safe_load(metadata.read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BagError(f'{metadata}: cannot be read ({getattr(exc, "strerror", None) or exc})') from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}' if mark is not None else ''
+        raise BagError(f'{metadata}: malformed YAML{where} ({getattr(exc, "problem", None) or exc})') from None
+    info = loaded.get('rosbag2_bagfile_information') if isinstance(loaded, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f'{metadata}: not rosbag2 metadata (no rosbag2_bagfile_information mapping)')
+    return info
+
+
+def check_mcap_start(file: Path) -> None:
+    """A BagError unless `file` starts like an MCAP file."""
+    with open(file, 'rb') as stream:
+        head = stream.read(len(MCAP_MAGIC))
+    if not head:
+        raise BagError(f'{file}: empty file (0 bytes)')
+    if head != MCAP_MAGIC:
+        raise BagError(f'{file}: not an MCAP file (it does not start with the MCAP magic)')
 
 
 class BagReader:
@@ -86,23 +120,37 @@ class BagReader:
         """
         wanted = None if topics is None else set(topics)
         for file in self.files:
-            factory = DecoderFactory()
-            decoders: Dict[int, Optional[Callable[[bytes], Any]]] = {}
-            with open(file, 'rb') as stream:
-                reader = NonSeekingReader(stream, validate_crcs=True)
-                for schema, channel, record in reader.iter_messages(topics=wanted, log_time_order=False):
-                    if channel.id not in decoders:
-                        decoders[channel.id] = self._decoder(factory, schema, channel)
-                    decode = decoders[channel.id]
-                    if decode is None:
-                        continue
-                    try:
-                        message = decode(record.data)
-                    except Exception as exc:  # a corrupt payload: drop the topic, keep the bag
-                        self._skip(channel.topic, f'a message does not decode: {exc}')
-                        decoders[channel.id] = None
-                        continue
-                    yield BagMessage(channel.topic, schema.name, record.log_time, message)
+            check_mcap_start(file)
+            read = 0
+            try:
+                for message in self._file_messages(file, wanted):
+                    read += 1
+                    yield message
+            except (EndOfFile, struct.error):
+                raise BagError(f'{file}: cut short after {read} messages (no summary or footer: was the '
+                               f'recorder killed, or the disk full?); `ac_record --recover {file.parent}` '
+                               f'rebuilds the bag') from None
+            except InvalidMagic as exc:
+                raise BagError(f'{file}: not a complete MCAP file ({exc})') from None
+
+    def _file_messages(self, file: Path, wanted) -> Iterator[BagMessage]:
+        factory = DecoderFactory()
+        decoders: Dict[int, Optional[Callable[[bytes], Any]]] = {}
+        with open(file, 'rb') as stream:
+            reader = NonSeekingReader(stream, validate_crcs=True)
+            for schema, channel, record in reader.iter_messages(topics=wanted, log_time_order=False):
+                if channel.id not in decoders:
+                    decoders[channel.id] = self._decoder(factory, schema, channel)
+                decode = decoders[channel.id]
+                if decode is None:
+                    continue
+                try:
+                    message = decode(record.data)
+                except Exception as exc:  # a corrupt payload: drop the topic, keep the bag
+                    self._skip(channel.topic, f'a message does not decode: {exc}')
+                    decoders[channel.id] = None
+                    continue
+                yield BagMessage(channel.topic, schema.name, record.log_time, message)
 
     def _decoder(self, factory: DecoderFactory, schema, channel) -> Optional[Callable[[bytes], Any]]:
         if schema is None:

@@ -13,12 +13,20 @@ Layout (MCAP spec, profile `ros2`): magic, Header, the opening `rosbag2` Metadat
 followed by its MessageIndex records, the closing `rosbag2` Metadata, DataEnd, the
 summary (schemas, channels, Statistics, ChunkIndex, MetadataIndex, SummaryOffsets),
 Footer, magic.  On close metadata.yaml is written next to the file (temp file + rename).
+
+A write that fails (a full disk: ENOSPC, or any OSError) stops the recording cleanly:
+the file is cut back to the end of the last whole record, so it stays a valid MCAP data
+section; later messages are dropped and counted, and `error` says what happened.  A small
+reserve file, deleted before the summary is written, leaves room for the summary and
+metadata.yaml on a full disk; if even they fail, the file still ends on a whole record
+and `ac_record --recover` rebuilds the bag.
 """
 
 from __future__ import annotations
 
 import collections
 import dataclasses
+import errno
 import os
 import struct
 import threading
@@ -40,6 +48,7 @@ OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS = 0x06, 0x07, 0x08, 0x
 OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
 
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, length, channel, sequence, log, publish
+RESERVE_BYTES = 256 * 1024   # room kept for the summary and metadata.yaml on a full disk
 
 
 def _str(s: str) -> bytes:
@@ -153,11 +162,71 @@ class BagWriter:
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._closed = False
+        self.error: Optional[str] = None   # why recording stopped (a failed write), or None
+        self._dropped_on_write = 0   # messages refused by write() (receive thread)
+        self._dropped_on_drain = 0   # queued or chunked when recording stopped (drainer)
+        self.complete = False              # close() wrote the summary, footer and metadata.yaml
 
-        self._file = open(self.path, 'wb')
-        self._file.write(MAGIC + record(OP_HEADER, _str(PROFILE) + _str(LIBRARY)))
-        self._write_metadata_record()
-        self._file.flush()
+        # Unbuffered: every record reaches the OS whole or is cut off again (`_append`).
+        self._file = open(self.path, 'wb', buffering=0)
+        self._good_end = 0   # end of the last record written whole
+        self._reserve = self.bag_dir / f'.{self.file_name}.reserve'
+        try:
+            self._append(MAGIC + record(OP_HEADER, _str(PROFILE) + _str(LIBRARY)), fail=False)
+            self._append(self._metadata_record(), fail=False)
+        except OSError:
+            self._file.close()
+            raise
+        self._write_reserve()
+
+    # -- writing to the file ------------------------------------------------------------
+
+    def _append(self, data: bytes, fail: bool = True) -> bool:
+        """Write `data` at the end of the file, all of it or none (call under the file lock).
+
+        On an OSError the file is cut back to where it was, and recording stops with the
+        cause in `error` (or, with fail=False, the error is raised).
+        """
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[self._file.write(view):]
+        except OSError as exc:
+            self._cut_back()
+            if not fail:
+                raise
+            self._fail(exc)
+            return False
+        self._good_end += len(data)
+        return True
+
+    def _cut_back(self) -> None:
+        try:
+            os.ftruncate(self._file.fileno(), self._good_end)
+            self._file.seek(self._good_end)
+        except OSError:
+            pass   # the file keeps a cut-off record; `ac_record --recover` stops before it
+
+    def _fail(self, exc: OSError) -> None:
+        if self.error is None:
+            cause = exc.strerror or str(exc)
+            code = errno.errorcode.get(exc.errno, '') if exc.errno else ''
+            self.error = (f'cannot write {self.path}: {cause}{f" ({code})" if code else ""}; '
+                          f'recording stopped after {self.message_count} messages')
+        self._release_reserve()
+
+    def _write_reserve(self) -> None:
+        try:
+            with open(self._reserve, 'wb') as f:
+                f.write(bytes(RESERVE_BYTES))
+        except OSError:
+            self._release_reserve()   # no room for it: the bag is written without one
+
+    def _release_reserve(self) -> None:
+        try:
+            self._reserve.unlink()
+        except FileNotFoundError:
+            pass
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -167,32 +236,37 @@ class BagWriter:
         with self._file_lock:
             if topic in self._topics:
                 return self._topics[topic].channel_id
-            out = b''
-            if type_name not in self._schemas:
-                schema_id = len(self._schemas) + 1
-                rec = schema_record(schema_id, type_name, encoding, definition.encode('utf-8'))
-                self._schemas[type_name] = (schema_id, rec)
-                out += rec
-            schema_id = self._schemas[type_name][0]
-            channel_id = len(self._topics) + 1
+            channel_id = len(self._by_channel) + 1
             info = TopicInfo(topic, type_name, type_hash, list(offered_qos))
-            rec = channel_record(channel_id, schema_id, topic, 'cdr', {
+            entry = _Topic(info, channel_id)
+            self._by_channel[channel_id] = entry
+            if self.error is not None:
+                return channel_id   # not recorded: its messages are dropped
+            out = b''
+            schema = self._schemas.get(type_name)
+            if schema is None:
+                schema = (len(self._schemas) + 1,
+                          schema_record(len(self._schemas) + 1, type_name, encoding,
+                                        definition.encode('utf-8')))
+                out += schema[1]
+            rec = channel_record(channel_id, schema[0], topic, 'cdr', {
                 'offered_qos_profiles': qos_to_channel_text(info.offered_qos),
                 'topic_type_hash': type_hash})
+            if not self._append(out + rec):
+                return channel_id
+            self._schemas[type_name] = schema
             self._channel_records.append(rec)
-            out += rec
-            entry = _Topic(info, channel_id)
             self._topics[topic] = entry
-            self._by_channel[channel_id] = entry
             self._counts[channel_id] = 0
-            self._file.write(out)
-            self._file.flush()
             return channel_id
 
     # -- receive path -------------------------------------------------------------------
 
     def write(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
-        """Queue one serialized message (thread-safe, O(1))."""
+        """Queue one serialized message (thread-safe, O(1)); dropped once recording stopped."""
+        if self.error is not None:
+            self._dropped_on_write += 1
+            return
         self._queue.append((channel_id, log_time, publish_time, data))
 
     # -- chunking -----------------------------------------------------------------------
@@ -205,14 +279,23 @@ class BagWriter:
     def _run(self) -> None:
         period = self.max_chunk_age / 4
         while not self._stop.wait(period):
-            self.drain()
+            try:
+                self.drain()
+            except Exception as exc:  # never die silently: say why, stop recording
+                with self._file_lock:
+                    self._fail(OSError(f'{type(exc).__name__}: {exc}'))
 
     def drain(self, force: bool = False) -> None:
         """Move queued messages into chunks; close the open chunk when due (or `force`)."""
         with self._drain_lock:
             queue, chunk = self._queue, self._chunk
             for _ in range(len(queue)):
+                if self.error is not None:
+                    break
                 channel_id, log_time, publish_time, data = queue.popleft()
+                if channel_id not in self._counts:
+                    self._dropped_on_drain += 1   # a topic added after recording stopped
+                    continue
                 entry = self._by_channel[channel_id]
                 chunk.add(channel_id, entry.sequence, log_time, publish_time, data)
                 entry.sequence += 1
@@ -220,10 +303,22 @@ class BagWriter:
                     self._close_chunk()
                     chunk = self._chunk
             age = time.monotonic() - chunk.opened
+            if self.error is not None:
+                self._discard()
+                return
             if chunk.data and (force or age >= self.max_chunk_age):
                 self._close_chunk()
             elif not chunk.data:
                 chunk.opened = time.monotonic()
+
+    def _discard(self) -> None:
+        """Recording stopped: count what is queued or in the open chunk, and drop it."""
+        queue, chunk = self._queue, self._chunk
+        while queue:
+            queue.popleft()
+            self._dropped_on_drain += 1
+        self._dropped_on_drain += sum(len(entries) for entries in chunk.index.values())
+        self._chunk = _Chunk()
 
     def _close_chunk(self) -> None:
         chunk, self._chunk = self._chunk, _Chunk()
@@ -238,16 +333,20 @@ class BagWriter:
             indexes.append((channel_id, record(
                 OP_MESSAGE_INDEX, struct.pack('<HI', channel_id, len(packed)) + packed)))
         with self._file_lock:
-            chunk_start = self._file.tell()
-            self._file.write(chunk_head)
-            self._file.write(compressed)
-            index_start = self._file.tell()
+            if self.error is not None:
+                self._dropped_on_drain += sum(len(entries) for entries in chunk.index.values())
+                return
+            chunk_start = self._good_end
+            index_start = chunk_start + len(chunk_head) + len(compressed)
             offsets = {}
+            position = index_start
             for channel_id, rec in indexes:
-                offsets[channel_id] = self._file.tell()
-                self._file.write(rec)
-            index_length = self._file.tell() - index_start
-            self._file.flush()
+                offsets[channel_id] = position
+                position += len(rec)
+            index_length = position - index_start
+            if not self._append(b''.join([chunk_head, compressed] + [rec for _, rec in indexes])):
+                self._dropped_on_drain += sum(len(entries) for entries in chunk.index.values())
+                return
             offsets_map = b''.join(struct.pack('<HQ', c, o) for c, o in offsets.items())
             self._chunk_indexes.append(record(OP_CHUNK_INDEX, struct.pack(
                 '<QQQQ', chunk.start, chunk.end, chunk_start, index_start - chunk_start)
@@ -265,6 +364,11 @@ class BagWriter:
     def message_count(self) -> int:
         return sum(self._counts.values())
 
+    @property
+    def dropped(self) -> int:
+        """Messages handed to write() that are not in the file because recording stopped."""
+        return self._dropped_on_write + self._dropped_on_drain
+
     def topics(self) -> List[TopicInfo]:
         """Topic metadata with the counts of messages already in closed chunks."""
         out = []
@@ -277,15 +381,19 @@ class BagWriter:
         return bag_metadata_node(self.file_name, self.topics(), self.message_count,
                                  self._start, self._end)
 
-    def _write_metadata_record(self) -> None:
-        offset = self._file.tell()
+    def _metadata_record(self) -> bytes:
+        """The `rosbag2` metadata record for the end of the file, indexed at that offset."""
         rec = metadata_record('rosbag2', {'serialized_metadata': emit(self._metadata_node())})
-        self._file.write(rec)
         self._metadata_indexes.append(record(
-            OP_METADATA_INDEX, struct.pack('<QQ', offset, len(rec)) + _str('rosbag2')))
+            OP_METADATA_INDEX, struct.pack('<QQ', self._good_end, len(rec)) + _str('rosbag2')))
+        return rec
 
     def close(self) -> None:
-        """Write the last chunk, summary, footer, then metadata.yaml. Idempotent."""
+        """Write the last chunk, summary, footer, then metadata.yaml. Idempotent.
+
+        Never raises for a failed write: `error` names it, `complete` says whether the bag
+        was finished (else the file ends on a whole record, for `ac_record --recover`).
+        """
         if self._closed:
             return
         if self._thread is not None:
@@ -294,35 +402,45 @@ class BagWriter:
         self.drain(force=True)
         with self._file_lock:
             self._closed = True
-            f = self._file
-            self._write_metadata_record()
-            f.write(record(OP_DATA_END, struct.pack('<I', 0)))
-            summary_start = f.tell()
-            groups = [
-                (OP_SCHEMA, [rec for _, rec in self._schemas.values()]),
-                (OP_CHANNEL, self._channel_records),
-                (OP_STATISTICS, [self._statistics_record()]),
-                (OP_CHUNK_INDEX, self._chunk_indexes),
-                (OP_METADATA_INDEX, self._metadata_indexes),
-            ]
-            summary = bytearray()
-            offsets = bytearray()
-            for opcode, recs in groups:
-                if not recs:
-                    continue
-                group = b''.join(recs)
-                offsets += record(OP_SUMMARY_OFFSET, struct.pack(
-                    '<BQQ', opcode, summary_start + len(summary), len(group)))
-                summary += group
-            summary_offset_start = summary_start + len(summary)
-            summary += offsets
-            footer_head = struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, summary_offset_start)
-            crc = zlib.crc32(footer_head, zlib.crc32(bytes(summary)))
-            f.write(summary)
-            f.write(footer_head + struct.pack('<I', crc))
-            f.write(MAGIC)
-            f.close()
-        write_metadata_yaml(self.bag_dir, self._metadata_node())
+            self._release_reserve()   # room for what follows, if the disk is full
+            finished = self._append(self._tail())
+            self._file.close()
+        if not finished:
+            return
+        try:
+            write_metadata_yaml(self.bag_dir, self._metadata_node())
+        except OSError as exc:
+            self.error = (self.error + '; ' if self.error else '') + \
+                f'cannot write {self.bag_dir / "metadata.yaml"}: {exc.strerror or exc}'
+            return
+        self.complete = True
+
+    def _tail(self) -> bytes:
+        """The closing metadata record, DataEnd, the summary, the footer and the magic."""
+        tail = bytearray(self._metadata_record())
+        tail += record(OP_DATA_END, struct.pack('<I', 0))
+        summary_start = self._good_end + len(tail)
+        groups = [
+            (OP_SCHEMA, [rec for _, rec in self._schemas.values()]),
+            (OP_CHANNEL, self._channel_records),
+            (OP_STATISTICS, [self._statistics_record()]),
+            (OP_CHUNK_INDEX, self._chunk_indexes),
+            (OP_METADATA_INDEX, self._metadata_indexes),
+        ]
+        summary = bytearray()
+        offsets = bytearray()
+        for opcode, recs in groups:
+            if not recs:
+                continue
+            group = b''.join(recs)
+            offsets += record(OP_SUMMARY_OFFSET, struct.pack(
+                '<BQQ', opcode, summary_start + len(summary), len(group)))
+            summary += group
+        summary_offset_start = summary_start + len(summary)
+        summary += offsets
+        footer_head = struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, summary_offset_start)
+        crc = zlib.crc32(footer_head, zlib.crc32(bytes(summary)))
+        return bytes(tail + summary + footer_head + struct.pack('<I', crc) + MAGIC)
 
     def _statistics_record(self) -> bytes:
         counts = b''.join(struct.pack('<HQ', c, n) for c, n in self._counts.items())
@@ -335,5 +453,9 @@ class BagWriter:
 def write_metadata_yaml(bag_dir: Path, node: dict) -> None:
     """metadata.yaml via a temp file and rename, so a reader never sees half a file."""
     tmp = Path(bag_dir) / 'metadata.yaml.tmp'
-    tmp.write_text(metadata_yaml_text(node), encoding='utf-8')
+    try:
+        tmp.write_text(metadata_yaml_text(node), encoding='utf-8')
+    except OSError:
+        tmp.unlink(missing_ok=True)   # no half file left behind on a full disk
+        raise
     os.replace(tmp, Path(bag_dir) / 'metadata.yaml')

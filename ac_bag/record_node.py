@@ -21,9 +21,16 @@ What it matches in rosbag2 Jazzy (`rosbag2_transport::Recorder`):
   MessageInfo (source timestamp) is not used: with this rclpy build the EventsExecutor
   fails (`SystemError: null argument`) on a raw callback that takes a MessageInfo, and the
   SingleThreadedExecutor is too slow for the stack's message rate.
-- SIGINT/SIGTERM finish the file and metadata.yaml and exit 0.  Chunks are closed on a wall
-  timer (at most ~0.2 s old), so SIGKILL loses at most that much; `--recover` rebuilds
-  such a bag.
+- One copy of each message: a byte-identical copy of a recent message with the same stamp
+  on the same topic (the plant re-sending its pending state) is dropped and counted
+  (`ac_bag.resend_filter`); a different message with the same stamp is kept.
+- SIGINT/SIGTERM (once or repeatedly, at any moment) set a flag the loop checks; the
+  recorder then takes what DDS has already delivered (at most DRAIN_SEC), finishes the
+  file and metadata.yaml and exits 0 (within ~5 s).  Chunks are closed on a wall timer (at
+  most ~0.2 s old), so SIGKILL loses at most that much; `--recover` rebuilds such a bag.
+- A failed write (a full disk) stops the recording cleanly: ERROR on /diagnostics (status
+  'ac_record: bag', repeated every second) and in the log, naming the path and the cause;
+  the bag keeps what was written before and is finished at exit (`ac_bag.mcap_writer`).
 
 The receive callback only appends (channel, times, bytes) to a deque; chunk building and
 compression run on the writer's thread (`ac_bag.mcap_writer`).  The executor is
@@ -34,27 +41,36 @@ SingleThreadedExecutor pass costs ~150 us, too slow for ~15000 messages/s.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from typing import Dict, List, Optional, Sequence
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from ac_common.interface import STACK_TOPICS
+from ac_common.interface import DIAGNOSTICS_TOPIC, STACK_TOPICS
+from ac_common.params_file import command_line_problem, rcl_message
+from ac_common.ros import DIAGNOSTICS_QOS
+from ac_common.stop_signals import STOP
 
 from .bagmeta import OfferedQos
 from .mcap_writer import COMPRESSIONS, BagWriter
 from .msgdef import DefinitionNotFound, message_class, message_definition, type_hash
 from .recover import RecoverError, main_recover
+from .resend_filter import ResendFilter, dropped_by_topic, has_leading_stamp
 
 RECORD_DEPTH = 20000
 GRAPH_POLL_PERIOD = 0.1   # s of wall time between graph polls
+DIAGNOSTICS_STATUS = 'ac_record: bag'
+REPORT_PERIOD = 1.0       # s of wall time between ERROR reports while recording is stopped
+DRAIN_SEC = 1.0           # after a signal: at most this long taking what DDS delivered
+DRAIN_IDLE_SEC = 0.1      # ... and no longer than this without a new message
 
 
 def offered_qos(profile) -> OfferedQos:
@@ -96,9 +112,23 @@ class Recorder(Node):
         self.wanted = None if topics is None else set(topics)   # None: every topic
         self._recording: Dict[str, object] = {}
         self.received: Dict[str, int] = {}   # topic -> messages handed to the writer
+        self.filters: Dict[str, Optional[ResendFilter]] = {}   # None: the type has no stamp
         self._skipped: set = set()
         self._clock = self.get_clock()
         self._next_poll = 0.0
+        self.stopped: Optional[str] = None   # why recording stopped (the writer's error)
+        self._diag_pub = None
+        self._next_report = 0.0
+
+    @property
+    def duplicates(self) -> Dict[str, int]:
+        """{topic: re-sent copies dropped}."""
+        return dropped_by_topic(self.filters)
+
+    @property
+    def handled(self) -> int:
+        """Messages taken from DDS so far, written or dropped as copies."""
+        return sum(self.received.values()) + sum(self.duplicates.values())
 
     def poll_graph(self) -> None:
         """Subscribe to each wanted topic that has gained a publisher (call periodically)."""
@@ -106,6 +136,8 @@ class Recorder(Node):
         if now < self._next_poll:
             return
         self._next_poll = now + GRAPH_POLL_PERIOD
+        if self.stopped is not None:
+            return
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recording or topic in self._skipped:
                 continue
@@ -130,8 +162,13 @@ class Recorder(Node):
         channel = self.writer.add_topic(topic, type_name, definition, digest, offers)
         write, clock, received = self.writer.write, self._clock, self.received
         received[topic] = 0
+        resend = ResendFilter() if has_leading_stamp(msg_type) else None
+        self.filters[topic] = resend
+        admit = resend.admit if resend is not None else None
 
         def on_message(data: bytes) -> None:
+            if admit is not None and not admit(data):
+                return
             log_time = clock.now().nanoseconds
             write(channel, log_time, log_time, data)
             received[topic] += 1
@@ -143,6 +180,47 @@ class Recorder(Node):
     @property
     def recorded_topics(self) -> List[str]:
         return list(self._recording)
+
+    # -- a failed write ---------------------------------------------------------------------
+
+    def check_writer(self) -> None:
+        """Call periodically: once the writer has failed, stop and report (ERROR, 1 Hz)."""
+        error = self.writer.error
+        if error is None:
+            return
+        if self.stopped is None:
+            self.stopped = error
+            self.get_logger().error(f'{error}; nothing more is recorded, and the bag keeps what '
+                                    f'was written (finished at exit)')
+            for subscription in self._recording.values():
+                self.destroy_subscription(subscription)
+            self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        now = time.monotonic()
+        if now >= self._next_report:
+            self._next_report = now + REPORT_PERIOD
+            self._publish_error()
+
+    def _publish_error(self) -> None:
+        values = {'path': str(self.writer.path), 'messages_written': str(self.writer.message_count),
+                  'messages_dropped': str(self.writer.dropped),
+                  'copies_dropped': str(sum(self.duplicates.values()))}
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=DIAGNOSTICS_STATUS,
+                                  message=self.stopped, hardware_id=self.get_name(),
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self._clock.now().to_msg()
+        self._diag_pub.publish(msg)
+
+    def summary(self) -> str:
+        """The closing log line: what was received, dropped and written, and where."""
+        copies = self.duplicates
+        dropped = (f'dropped {sum(copies.values())} re-sent copies '
+                   f'({", ".join(f"{t} {n}" for t, n in copies.items())}), ' if copies else '')
+        line = (f'received {sum(self.received.values())}, {dropped}wrote {self.writer.message_count} '
+                f'messages to {self.writer.path}')
+        if self.writer.dropped:
+            line += f'; {self.writer.dropped} messages were not written ({self.stopped or self.writer.error})'
+        return line
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
@@ -162,9 +240,50 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return args
 
 
+def _spin(node: Recorder, executor) -> None:
+    """Record until a signal (checked between spin_once calls, never inside a callback)."""
+    while not STOP.requested and rclpy.ok():
+        node.poll_graph()
+        node.check_writer()
+        executor.spin_once(timeout_sec=GRAPH_POLL_PERIOD)
+
+
+def _drain(node: Recorder, executor) -> None:
+    """After the signal: take what DDS has delivered already, until idle or DRAIN_SEC."""
+    deadline = time.monotonic() + DRAIN_SEC
+    last, idle_since = node.handled, time.monotonic()
+    while rclpy.ok() and time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_SEC:
+        executor.spin_once(timeout_sec=DRAIN_IDLE_SEC / 4)
+        if node.handled != last:
+            last, idle_since = node.handled, time.monotonic()
+
+
+def _close(node: Optional[Recorder], writer: BagWriter) -> None:
+    """Finish the bag, then log (while the context is valid, so it reaches /rosout)."""
+    writer.close()
+    logger = node.get_logger() if node is not None else rclpy.logging.get_logger('ac_record')
+    if node is not None:
+        logger.info(node.summary())
+    if not writer.complete:
+        logger.error(f'the bag in {writer.bag_dir} is not finished ({writer.error}); rebuild it '
+                     f'with: ac_record --recover {writer.bag_dir}')
+    elif writer.error is not None:
+        logger.error(f'the bag in {writer.bag_dir} is complete but ends early: {writer.error}')
+
+
 def main(args=None) -> int:
     argv = sys.argv if args is None else list(args)
-    opts = parse_args(remove_ros_args(argv)[1:])
+    STOP.install()   # from here on a signal only sets the flag: the bag is always finished
+    problem = command_line_problem(argv)
+    if problem is None:
+        try:
+            own_args = remove_ros_args(argv)[1:]
+        except Exception as exc:  # rcl's RCLInvalidROSArgsError lives in a private module
+            problem = rcl_message(str(exc))
+    if problem is not None:
+        print(f'ac_record: {problem}', file=sys.stderr)
+        return 2
+    opts = parse_args(own_args)
     if opts.recover is not None:
         try:
             print(main_recover(opts.recover))
@@ -179,26 +298,30 @@ def main(args=None) -> int:
         print(f'ac_record: {exc}', file=sys.stderr)
         return 2
     writer.start()
-    rclpy.init(args=argv)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's RCLError lives in a private module; any failure is fatal here
+        writer.close()
+        print(f'ac_record: {rcl_message(str(exc))}', file=sys.stderr)
+        return 2
     node = None
     try:
         node = Recorder(writer, topics)
         executor = EventsExecutor()
         executor.add_node(node)
-        while rclpy.ok():
-            node.poll_graph()
-            executor.spin_once(timeout_sec=GRAPH_POLL_PERIOD)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        _spin(node, executor)
+        if STOP.requested:
+            node.get_logger().info(f'{STOP.describe()} received: closing the bag')
+            _drain(node, executor)
+        executor.remove_node(node)
+        executor.shutdown()
+    except ExternalShutdownException:
         pass
     finally:
-        # A second Ctrl-C, or launch escalating to SIGTERM, must not cut the bag's summary.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        writer.close()
+        _close(node, writer)
         if node is not None:
-            node.get_logger().info(f'received {sum(node.received.values())}, wrote '
-                                   f'{writer.message_count} messages to {writer.path}')
             node.destroy_node()
+        STOP.ignore()  # the bag is finished: a late signal must not kill the exit
         rclpy.try_shutdown()
     return 0
 

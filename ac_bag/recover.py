@@ -179,6 +179,9 @@ def recover(bag_dir, compression: str = 'zstd') -> RecoveredData:
         if cid in channel_map:
             writer.write(channel_map[cid], log, pub, payload)
     writer.close()
+    if writer.error is not None or not writer.complete:
+        tmp.unlink(missing_ok=True)   # the original stays as it was
+        raise RecoverError(f'the rebuilt bag could not be written: {writer.error}')
     backup = original.with_name(original.name + '.truncated')
     os.replace(original, backup)
     os.replace(tmp, original)

@@ -20,6 +20,8 @@ Matching rosbag2 Jazzy's player:
   recorded /clock topic is then not replayed (two time sources would fight).
 - A type without an installed Python module (e.g. rosbag2_interfaces/msg/WriteSplitEvent
   in the samples) is skipped with a warning; the other topics still play.
+- SIGINT/SIGTERM (once or repeatedly) stop the replay between two messages (a flag the
+  loop checks, `ac_common.stop_signals`) and it exits 0.
 
 For the controller: /joint_states and /ac/reference are replayed with their recorded
 header stamps, which is what the controller matches state and reference by; use
@@ -41,14 +43,19 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
 
 from ac_common.interface import CLOCK_TOPIC
+from ac_common.params_file import command_line_problem, rcl_message
+from ac_common.stop_signals import STOP, wait_for_acks
 
 from .bagmeta import OfferedQos, qos_from_text
 from .msgdef import message_class
 
 REPLAY_DEPTH = 1000
 ACK_TIMEOUT = 5.0   # s to wait at the end for reliable subscribers to acknowledge
+STOPPED_ACK_TIMEOUT = 0.5   # ... after a signal stopped the replay
+SLEEP_SLICE = 0.1   # s: the longest sleep between two looks at the stop flag
 
 
 def bag_files(bag: Path) -> List[Path]:
@@ -163,7 +170,7 @@ class Player(Node):
     def wait_for_subscribers(self, timeout: float) -> bool:
         """Wait (wall time) until every replayed topic has a matched subscriber."""
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not STOP.requested:
             if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
                 return True
             time.sleep(0.01)   # polling the DDS match count; discovery runs on DDS threads
@@ -191,7 +198,7 @@ class Player(Node):
         next_clock = 0.0
         self._last_clock = 0
         for topic, log_time, data in self.source.messages(self.publishers_by_topic):
-            if not rclpy.ok():
+            if STOP.requested or not rclpy.ok():
                 break
             if wall0 is None:
                 wall0, bag0 = time.monotonic(), log_time
@@ -201,18 +208,21 @@ class Player(Node):
                 if self.clock_publisher is not None and now >= next_clock:
                     self._publish_clock(min(log_time, bag0 + int((now - wall0) * self.rate * 1e9)))
                     next_clock = now + self.clock_period
-                if now >= target:
+                if now >= target or STOP.requested:
                     break
                 wake = target if self.clock_publisher is None else min(target, next_clock)
-                time.sleep(max(0.0, wake - now))
+                time.sleep(min(SLEEP_SLICE, max(0.0, wake - now)))
+            if STOP.requested:
+                break
             self.publishers_by_topic[topic].publish(data)
             count += 1
         return count
 
     def wait_for_acks(self) -> None:
-        for publisher in list(self.publishers_by_topic.values()) + [self.clock_publisher]:
-            if publisher is not None:
-                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+        """Let reliable subscribers acknowledge what was played (shorter after a signal)."""
+        publishers = [p for p in list(self.publishers_by_topic.values()) + [self.clock_publisher]
+                      if p is not None]
+        wait_for_acks(publishers, STOPPED_ACK_TIMEOUT if STOP.requested else ACK_TIMEOUT)
 
 
 def parse_remap(items: Sequence[str]) -> Dict[str, str]:
@@ -275,30 +285,40 @@ def split_ros_args(argv: Sequence[str]) -> Tuple[List[str], List[str]]:
 
 def main(args=None) -> int:
     argv = sys.argv if args is None else list(args)
+    STOP.install()   # a signal only sets the flag; the replay stops between two messages
     own, ros_argv = split_ros_args(argv)
     opts = parse_args(own)
+    problem = command_line_problem(ros_argv)
+    if problem is not None:
+        print(f'ac_replay: {problem}', file=sys.stderr)
+        return 2
     try:
         source = BagSource(bag_files(Path(opts.bag)))
     except (OSError, ValueError, KeyError) as exc:
         print(f'ac_replay: cannot open {opts.bag}: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=ros_argv)
+    try:
+        rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's RCLError lives in a private module; any failure is fatal here
+        print(f'ac_replay: {rcl_message(str(exc))}', file=sys.stderr)
+        return 2
     node = None
     try:
         node = Player(source, opts.topics, opts.remap, opts.rate, opts.clock)
         if opts.wait_for_subscribers:
             node.wait_for_subscribers(opts.wait_timeout)
-        while rclpy.ok():
+        while rclpy.ok() and not STOP.requested:
             played = node.play_once()
             node.get_logger().info(f'played {played} messages')
             if not opts.loop or played == 0:
                 break
+        if STOP.requested:
+            node.get_logger().info(f'{STOP.describe()} received: stopping')
         node.wait_for_acks()
-    except KeyboardInterrupt:
-        pass
     finally:
         if node is not None:
             node.destroy_node()
+        STOP.ignore()  # the replay is over: a late signal must not kill the exit
         rclpy.try_shutdown()
     return 0
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from typing import Any, Callable, Dict, Iterable, List, Optional
 
 import rclpy
@@ -16,9 +17,13 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.signals import SignalHandlerOptions
 
 from ac_common.interface import ns_to_stamp, stamp_to_ns  # noqa: F401  (re-exported for the nodes)
-from ac_common.parameter_spec import ParameterSpec, ParameterValueError, check_value
+from ac_common.parameter_spec import (ParameterSpec, ParameterValueError, check_value, is_ros_parameter,
+                                      unknown_names_message)
+from ac_common.params_file import command_line_problem, rcl_message
+from ac_common.stop_signals import STOP, stop_requested, wait_for_acks  # noqa: F401  (for the nodes)
 
 # Every topic the nodes publish per step.  Reliable: nothing may be lost.  Transient local
 # and deep: an observer (a recorder, a test) that matches late, or falls behind, still
@@ -54,6 +59,18 @@ def fresh(profile: QoSProfile) -> QoSProfile:
 DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 
+# /ac/plant_info: sent once per run; a peer (or recorder) that matches later still gets it.
+PLANT_INFO_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Realtime: the loop's nodes take the newest input only; what they did not take in time is
+# dropped by the queue (and counted from the gaps in the stamps), never worked through.
+REALTIME_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
+# Realtime: the most samples an out-of-loop stream (controller state, plant truth) keeps for
+# its readers.  A deep history lets one late or slow observer stall the publishing node
+# (Fast DDS re-sends the whole history to it); lockstep keeps LOOP_QOS's depth.
+REALTIME_STREAM_DEPTH = 100
+
 
 class StartupError(Exception):
     """A node cannot start; the message names the parameter (or resource) and the rule."""
@@ -88,8 +105,8 @@ def descriptor_for(spec: ParameterSpec) -> ParameterDescriptor:
             integer_range=[IntegerRange(from_value=int(max(spec.low, -2**63)),
                                         to_value=int(min(spec.high, 2**63 - 1)), step=1)])
     else:
-        # dynamic_typing lets `duration:=5` (an integer on the command line) through;
-        # check_value then makes it a float or says why not.
+        # dynamic_typing lets a wrong type (`duration:=abc`) reach check_value, which says
+        # why it is refused; an integer never gets here as one (`_as_declared_type`).
         return ParameterDescriptor(
             name=spec.name, type=ParameterType.PARAMETER_DOUBLE, description=description,
             read_only=spec.read_only, floating_point_range=_range(spec.low, spec.high),
@@ -110,19 +127,76 @@ def _ros_default(value: Any) -> Any:
 def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> Dict[str, Any]:
     """Declare every spec on `node` and return the checked values by name.
 
-    Raises StartupError naming the parameter and the rule it breaks.
+    A double stays a double: an integer given for a double (or double array) parameter,
+    at start-up or later (`ros2 param set … kappa 1`), is stored as a float.  Overrides
+    of names the node does not declare are logged as a warning, each with its closest
+    known name.  Raises StartupError naming the parameter and the rule it breaks.
     """
+    specs = list(specs)
+    overrides = _parameter_overrides(node)
     values: Dict[str, Any] = {}
     for spec in specs:
         try:
-            param = node.declare_parameter(spec.name, _ros_default(spec.default), descriptor_for(spec))
+            value = overrides[spec.name].value if spec.name in overrides else _ros_default(spec.default)
+            param = node.declare_parameter(spec.name, _as_declared_type(spec, value), descriptor_for(spec),
+                                           ignore_override=True)  # the override is `value` already
             values[spec.name] = check_value(spec, _python_value(param.value))
         except ParameterValueError as exc:
             raise StartupError(str(exc)) from None
         except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
                 TypeError) as exc:
             raise StartupError(f'parameter {spec.name!r}: {exc}') from None
+    node.add_pre_set_parameters_callback(_doubles_stay_doubles(specs))
+    _warn_unknown_overrides(node, specs, overrides)
     return values
+
+
+def _parameter_overrides(node: Node) -> Dict[str, Parameter]:
+    # rclpy keeps the overrides (params files, -p, parameter_overrides=) without a public getter.
+    return dict(getattr(node, '_parameter_overrides', {}))
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _as_declared_type(spec: ParameterSpec, value: Any) -> Any:
+    """`value` with integers made floats where the spec is a double or a double array.
+
+    YAML and the command line write 1 for 1.0; without this rclpy would store an
+    integer and `ros2 param dump` would write `kappa: 1`.  Anything else is left for
+    check_value to accept or refuse.
+    """
+    if isinstance(spec.default, float) and _is_integer(value):
+        return float(value)
+    if isinstance(spec.default, tuple) and not isinstance(value, (str, bytes)) and hasattr(value, '__len__'):
+        items = list(value)
+        if any(_is_integer(v) for v in items) and all(_is_integer(v) or isinstance(v, float) for v in items):
+            return [float(v) for v in items]
+    return value
+
+
+def _doubles_stay_doubles(specs: List[ParameterSpec]) -> Callable[[List[Parameter]], List[Parameter]]:
+    """A pre-set callback: the set request with integers for double parameters made floats."""
+    by_name = {s.name: s for s in specs}
+
+    def convert(params: List[Parameter]) -> List[Parameter]:
+        out = []
+        for p in params:
+            spec = by_name.get(p.name)
+            value = p.value if spec is None else _as_declared_type(spec, p.value)
+            out.append(p if value is p.value else Parameter(p.name, value=value))
+        return out
+    return convert
+
+
+def _warn_unknown_overrides(node: Node, specs: List[ParameterSpec], overrides: Dict[str, Parameter]) -> None:
+    """One warning for the overrides no spec (nor rclpy itself) declares: a typo, most likely."""
+    unknown = sorted(name for name in overrides
+                     if not (is_ros_parameter(name) or node.has_parameter(name)))
+    if unknown:
+        node.get_logger().warning(unknown_names_message(
+            unknown, [s.name for s in specs], prefix='ignoring the override of unknown parameter'))
 
 
 def _python_value(value: Any) -> Any:
@@ -149,33 +223,93 @@ def make_executor():
     return EventsExecutor()
 
 
+FINISH_TIMEOUT_SEC = 2.0  # the node's final wait (acknowledgements) after a normal end
+EXIT_BUDGET_SEC = 2.0  # a node exits within this of the first SIGINT/SIGTERM
+EXIT_MARGIN_SEC = 1.5  # of that budget, kept for leaving spin_once, destroy_node and exit (slow when loaded)
+SPIN_SLICE_SEC = 0.1  # a signal is acted on within one slice (or one callback)
+
+
+def _startup_logger():
+    return rclpy.logging.get_logger('ac_adcbc')
+
+
+def _init(args) -> Optional[str]:
+    """rclpy.init with our signal handling; the reason it failed, in one line, or None."""
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's RCLError lives in a private module; any failure is fatal here
+        return rcl_message(str(exc))
+    return None
+
+
+def _finish_timeout() -> float:
+    """What is left for node.finish(): the normal wait, or the signal's exit budget."""
+    if STOP.first_at is None:
+        return FINISH_TIMEOUT_SEC
+    left = STOP.first_at + EXIT_BUDGET_SEC - EXIT_MARGIN_SEC - time.monotonic()
+    return max(0.0, min(FINISH_TIMEOUT_SEC, left))
+
+
+def _spin(node: Node, done: Optional[Callable[[Node], bool]]) -> None:
+    """spin_once until a signal, the node's `done`, or an external shutdown.
+
+    The flag is checked between spin_once calls only, so no callback ever runs on a
+    context that is being shut down.
+    """
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        while not STOP.requested and rclpy.ok() and not (done is not None and done(node)):
+            executor.spin_once(timeout_sec=SPIN_SLICE_SEC)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def _close(node: Node) -> None:
+    """Log, finish (bounded), destroy: all while the context is still valid."""
+    if STOP.requested:
+        node.get_logger().info(f'{STOP.describe()} received: stopping')
+    finish = getattr(node, 'finish', None)
+    if finish is not None:
+        finish(timeout_sec=_finish_timeout())
+    node.destroy_node()
+
+
 def run_node(node_factory: Callable[[], Node], args=None,
              done: Optional[Callable[[Node], bool]] = None,
              failed: Optional[Callable[[Node], bool]] = None) -> int:
-    """The Jazzy main(): init, build, spin until shutdown (or `done(node)`), clean up.
+    """The Jazzy main(): init, build, spin until a signal (or `done(node)`), clean up.
 
-    A StartupError (invalid parameter) is logged and gives exit code 2; a run the node
-    reports as `failed(node)` gives 1.
+    A bad `--params-file` or a StartupError (invalid parameter) is logged in one line and
+    gives exit code 2; a run the node reports as `failed(node)` gives 1; SIGINT and
+    SIGTERM (once or repeatedly, at any moment) give 0 within EXIT_BUDGET_SEC.  A node's
+    `finish(timeout_sec)`, if it has one, runs after the loop with the context still valid
+    (`wait_for_acks` bounds an acknowledgement wait and ends it on a further signal).
     """
-    rclpy.init(args=args)
+    STOP.install()  # first: a signal during start-up only sets the flag
+    problem = command_line_problem(sys.argv if args is None else args)
+    if problem is None:
+        problem = _init(args)
+    if problem is not None:
+        _startup_logger().fatal(f'cannot start: {problem}')
+        STOP.ignore()
+        return 2
     node = None
     try:
+        if STOP.requested:
+            return 0
         try:
             node = node_factory()
         except StartupError as exc:
-            rclpy.logging.get_logger('ac_adcbc').fatal(f'cannot start: {exc}')
+            _startup_logger().fatal(f'cannot start: {exc}')
             return 2
-        executor = make_executor()
-        executor.add_node(node)
-        while rclpy.ok() and not (done is not None and done(node)):
-            executor.spin_once(timeout_sec=0.1)
+        _spin(node, done)
         return 1 if failed is not None and failed(node) else 0
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         return 0
     finally:
         if node is not None:
-            finish = getattr(node, 'finish', None)
-            if finish is not None:
-                finish()
-            node.destroy_node()
+            _close(node)
+        STOP.ignore()  # nothing is left to stop: a late signal must not kill the exit
         rclpy.try_shutdown()

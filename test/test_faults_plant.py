@@ -187,6 +187,8 @@ def test_lockstep_plant_waits_for_a_killed_controller_and_the_run_completes(ros_
     from ac_analysis.run_data import load_run
     recorded = load_run(bag)
     assert list(recorded.joint_states.stamp_ns) == [k * dt_ns for k in range(steps + 1)]
+    # One copy of each state in the bag: the recorder drops the plant's re-sent copies.
+    assert recorded.joint_states.duplicates == 0 and recorded.effort_command.duplicates == 0
     for stamp, position in zip(recorded.joint_states.stamp_ns, recorded.joint_states.columns['position']):
         assert tuple(position) == by_stamp[int(stamp)][0][0]
     assert all(math.isfinite(u) for row in recorded.effort_command.columns['effort'] for u in row)
