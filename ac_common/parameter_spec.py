@@ -7,9 +7,20 @@ a params file into the same objects the node builds.  No ROS import.
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple
+
+# Parameters rclpy declares on every node, and the prefix of those it declares for a
+# publisher's QoS overrides; a params file may set them for any node.
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+QOS_OVERRIDES_PREFIX = 'qos_overrides.'
+
+
+def is_ros_parameter(name: str) -> bool:
+    """True for a parameter rclpy itself declares (not one of a node's own specs)."""
+    return name in ROS_PARAMETERS or name.startswith(QOS_OVERRIDES_PREFIX)
 
 
 @dataclass(frozen=True)
@@ -75,8 +86,29 @@ def resolve(specs: Iterable[ParameterSpec], overrides: Mapping[str, Any]) -> Dic
     known = {s.name for s in specs}
     unknown = sorted(set(overrides) - known)
     if unknown:
-        raise ParameterValueError(f'unknown parameter(s) {unknown!r}; known: {sorted(known)!r}')
+        raise ParameterValueError(unknown_names_message(unknown, known))
     return {s.name: check_value(s, overrides.get(s.name, s.default)) for s in specs}
+
+
+def unknown_names_message(unknown: Sequence[str], known: Iterable[str], prefix: str = 'unknown parameter') -> str:
+    """"unknown parameter 'kapa' (did you mean 'kappa'?)"; the known names when one has no match."""
+    known = sorted(known)
+    closest = {name: difflib.get_close_matches(name, known, n=1) for name in unknown}
+    parts = [f'{name!r} (did you mean {close[0]!r}?)' if close else repr(name) for name, close in closest.items()]
+    message = f'{prefix}{"s" if len(parts) > 1 else ""} {", ".join(parts)}'
+    if not all(closest.values()):
+        message += f'; known: {", ".join(known)}'
+    return message
+
+
+class ParamsFileError(ValueError):
+    """A params file section that is not `ros__parameters:` mapping; the message says which."""
+
+
+def _kind(value: Any) -> str:
+    """'a list [1, 2]': what a YAML value is, short enough for a one-line error."""
+    text = repr(value)
+    return f'a {type(value).__name__} {text if len(text) <= 40 else text[:37] + "..."}'
 
 
 def node_parameters(params_file_data: Mapping[str, Any], node_name: str) -> Dict[str, Any]:
@@ -84,7 +116,14 @@ def node_parameters(params_file_data: Mapping[str, Any], node_name: str) -> Dict
     out: Dict[str, Any] = {}
     for key in ('/**', node_name, '/' + node_name):
         section = params_file_data.get(key) or {}
-        out.update(section.get('ros__parameters') or {})
+        if not isinstance(section, dict):
+            raise ParamsFileError(f'section {key!r} must be a mapping with ros__parameters, got '
+                                  f'{_kind(section)}')
+        values = section.get('ros__parameters') or {}
+        if not isinstance(values, dict):
+            raise ParamsFileError(f'section {key!r}: ros__parameters must be a mapping of names to values, '
+                                  f'got {_kind(values)}')
+        out.update(values)
     return out
 
 

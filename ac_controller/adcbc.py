@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Optional, Tuple
 
 from ac_controller.performance_bound import PerformanceBound
 from ac_sim.crane_model import (CraneParameters, NANOSECONDS_PER_SECOND, NOMINAL_PARAMETERS, bias_forces, mass_matrix,
@@ -33,6 +33,25 @@ Vector3 = Tuple[float, float, float]
 # |e/ϑ| is clamped to this below 1 so artanh stays finite when a disturbance pushes the
 # error onto the bound (the law then reports inside_bound = False).
 BOUND_RATIO_LIMIT = 1.0 - 1e-9
+
+# The smallest α̃ the Euler step may leave (each component); the lowest α̃(t0) the
+# parameters admit.  The proof needs α̃ > 0 (Eq. 34); a step with k2·dt ≥ 1 can overshoot
+# through zero, and the floor keeps α̃ positive.  Valid runs stay far above it (≈ 4e-3 in
+# the Sec. 5.2 runs), so it never changes them.
+ALPHA_FLOOR = 1e-12
+
+
+def check_decay_step(decay: float, dt: float, dt_name: str = 'dt') -> None:
+    """Raise ValueError unless k2·dt < 1, the rule that keeps α̃ positive.
+
+    The Euler step of Eq. 34 is α̃_{k+1} = (1 − k2·dt) α̃_k + dt·k1 Z̃ ‖ε‖, and k1 Z̃ ‖ε‖ ≥ 0,
+    so α̃_{k+1} > 0 for every α̃_k > 0 exactly when k2·dt < 1.
+    """
+    if not decay * dt < 1.0:
+        raise ValueError(
+            f"parameter 'adaptation_decay' (k2) = {decay!r} with {dt_name} = {dt!r} s gives k2·dt = "
+            f"{decay * dt:.6g}: the Euler step of α̃ (Eq. 34) needs k2·dt < 1, or α̃ can become negative; "
+            f"use adaptation_decay < {1.0 / dt:.6g}")
 
 
 @dataclass(frozen=True)
@@ -216,6 +235,9 @@ class LawBase:
         self.bound = bound
         self.gains = gains
 
+    # Whether the law advances α̃ (Eq. 34); only then does k2·dt < 1 matter.
+    adaptive = False
+
 
 class ConstraintBasedLaw(LawBase):
     """u = τ1 + τ2 (+ τ3) (Eqs. 21–34) in the coordinates `transform` maps the error to.
@@ -233,6 +255,10 @@ class ConstraintBasedLaw(LawBase):
         super().__init__(model, bound, gains)
         self._q_inverse = gains.weight_inverse()
 
+    @property
+    def adaptive(self) -> bool:
+        return self.robust
+
     def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
                  alpha: Vector3) -> ControlOutput:
         tr = self.transform(t, q, dq, ref, self.bound)
@@ -249,6 +275,12 @@ class AdaptiveController:
 
     α̃_{k+1} = α̃_k + (t_{k+1} − t_k)·dα̃/dt|_k (the fixed discretisation of Eq. 34).  The
     offline loop and the `ac_controller` node both drive this class, so they agree.
+
+    The step is the actual gap between the stamps answered, so the rule k2·dt < 1
+    (`check_decay_step`) is checked against it at every step; each component of α̃ is
+    held at ALPHA_FLOOR or above.  What happened is counted: `decay_rule_steps` (steps
+    whose gap broke the rule), `floor_steps` (steps where α̃ was held at the floor), and
+    `take_alpha_report()` describes it since its last call.
     """
 
     def __init__(self, law):
@@ -256,20 +288,59 @@ class AdaptiveController:
         self.alpha: Vector3 = tuple(law.gains.initial_adaptive_gain)
         self._last_stamp_ns = None
         self._last_rate: Vector3 = (0.0, 0.0, 0.0)
+        self._last_decay = 0.0  # k2 of the law that gave _last_rate; 0 when it does not adapt
+        self.last_gap: Optional[float] = None  # seconds between the last two stamps answered
+        self.decay_rule_steps = 0
+        self.floor_steps = 0
+        self._reported = (0, 0)  # (decay_rule_steps, floor_steps) at the last report
+        self._decay_rule_event = ''
 
     @property
     def last_stamp_ns(self):
         return self._last_stamp_ns
+
+    def check_law(self, law) -> None:
+        """ValueError if `law` breaks k2·dt < 1 for the last gap seen (for a retune)."""
+        if getattr(law, 'adaptive', False) and self.last_gap is not None:
+            check_decay_step(law.gains.adaptation_decay, self.last_gap, 'the step between answered stamps')
 
     def update(self, stamp_ns: int, q: Vector2, dq: Vector2, ref: ReferenceSample) -> ControlOutput:
         """The law at stamp_ns; stamps must increase (ValueError otherwise)."""
         if self._last_stamp_ns is not None:
             if stamp_ns <= self._last_stamp_ns:
                 raise ValueError(f'stamp {stamp_ns} ns is not after the last one ({self._last_stamp_ns} ns)')
-            dt = (stamp_ns - self._last_stamp_ns) / NANOSECONDS_PER_SECOND
-            a, r = self.alpha, self._last_rate
-            self.alpha = (a[0] + dt * r[0], a[1] + dt * r[1], a[2] + dt * r[2])
-        out = self.law(stamp_seconds(stamp_ns), q, dq, ref, self.alpha)
+            self._advance((stamp_ns - self._last_stamp_ns) / NANOSECONDS_PER_SECOND)
+        law = self.law
+        out = law(stamp_seconds(stamp_ns), q, dq, ref, self.alpha)
         self._last_stamp_ns = stamp_ns
         self._last_rate = out.alpha_rate
+        self._last_decay = law.gains.adaptation_decay if getattr(law, 'adaptive', False) else 0.0
         return out
+
+    def _advance(self, dt: float) -> None:
+        """The Euler step of α̃ over the gap dt, held at the floor."""
+        self.last_gap = dt
+        if self._last_decay * dt >= 1.0:
+            self.decay_rule_steps += 1
+            self._decay_rule_event = (f'adaptation_decay k2 = {self._last_decay!r} over a step of {dt!r} s: '
+                                      f'k2·dt = {self._last_decay * dt:.6g} ≥ 1')
+        a, r = self.alpha, self._last_rate
+        a0, a1, a2 = a[0] + dt * r[0], a[1] + dt * r[1], a[2] + dt * r[2]
+        if a0 < ALPHA_FLOOR or a1 < ALPHA_FLOOR or a2 < ALPHA_FLOOR:
+            self.floor_steps += 1
+            a0, a1, a2 = max(a0, ALPHA_FLOOR), max(a1, ALPHA_FLOOR), max(a2, ALPHA_FLOOR)
+        self.alpha = (a0, a1, a2)
+
+    def take_alpha_report(self) -> Optional[str]:
+        """What kept α̃ positive since the last call, or None if nothing had to."""
+        rule = self.decay_rule_steps - self._reported[0]
+        floor = self.floor_steps - self._reported[1]
+        self._reported = (self.decay_rule_steps, self.floor_steps)
+        if not (rule or floor):
+            return None
+        parts = []
+        if rule:
+            parts.append(f'{rule} steps broke k2·dt < 1 ({self._decay_rule_event})')
+        if floor:
+            parts.append(f'α̃ held at its floor {ALPHA_FLOOR:g} on {floor} steps')
+        return 'α̃ (Eq. 34): ' + '; '.join(parts) + " since the last report; lower 'adaptation_decay'"

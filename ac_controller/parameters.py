@@ -10,7 +10,7 @@ import math
 from typing import Any, List, Mapping
 
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError
-from ac_controller.adcbc import AdcbcLaw, ControllerGains
+from ac_controller.adcbc import AdcbcLaw, ConstraintBasedLaw, ControllerGains, check_decay_step
 from ac_controller.baselines import (START_CONFIGURATION_DEG, AcbcLaw, CbcLaw, LqrLaw, LqrWeights, PdGains,
                                      PdGravityLaw, SlidingModeLaw, SmcGains)
 from ac_controller.performance_bound import PerformanceBound
@@ -134,6 +134,23 @@ LAWS = {
 
 # The laws whose transform is undefined on the bound; the guard hands them to the fall-back.
 DIFFEOMORPHISM_LAWS = ('adcbc', 'cbc')
+
+# The laws that advance α̃ (Eq. 34); for them adaptation_decay must keep k2·dt < 1.
+ADAPTIVE_LAWS = tuple(kind for kind, (law_class, _) in LAWS.items()
+                      if issubclass(law_class, ConstraintBasedLaw) and law_class.robust)
+
+
+def check_adaptation_step(values: Mapping[str, Any], dt: float) -> None:
+    """ParameterValueError unless k2·dt < 1 for the plant's step dt (adaptive laws only).
+
+    Only a whole run knows both: the plant's `dt` and the controller's `adaptation_decay`.
+    """
+    if values['controller_type'] not in ADAPTIVE_LAWS:
+        return
+    try:
+        check_decay_step(values['adaptation_decay'], dt, "the plant's parameter 'dt'")
+    except ValueError as exc:
+        raise ParameterValueError(str(exc)) from None
 
 
 def build_law(values: Mapping[str, Any]):

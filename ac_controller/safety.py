@@ -61,6 +61,7 @@ class GuardedLaw:
         self.limits = limits
         self.guard_bound = guard_bound
         self.model, self.bound, self.gains = law.model, law.bound, law.gains
+        self.adaptive = getattr(law, 'adaptive', False)  # the fall-back never adapts
         self.fallback_active = False
 
     def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,

@@ -1,12 +1,15 @@
 """`ac_experiment`: run the paper's experiments through the node graph and report.
 
     ac_experiment list
-    ac_experiment run <name> [--out DIR] [--jobs N] [--duration S]
+    ac_experiment run <name> [--out DIR] [--jobs N] [--duration S] [--overwrite]
 
+Every run's parameters are checked first, before anything starts or any file is touched.
 For each run it starts the three nodes and the recorder as separate processes on a ROS
 domain of the run's own, waits for the end, stops them cleanly and analyses the bag.
 Independent runs go in parallel (one per core by default).  Output under
-`<out>/<name>/`: one bag per run, `metrics.json`, `report.md` and the figures.
+`<out>/<name>/`: one bag per run, `logs/`, `metrics.json`, `report.md` and the figures.
+Existing outputs are refused; `--overwrite` removes exactly those (files of a user's own
+stay) and refuses a bag directory that holds anything else.  Bad input: one line, rc 2.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ import argparse
 import json
 import os
 import re
-import shutil
 import sys
 import threading
 import time
@@ -24,8 +26,12 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 from ac_common.domains import NoFreeDomain, claim_domains, release
-from ac_experiment.experiments import ExperimentError, Run, available, load_experiment
-from ac_experiment.graph import GraphSpec, run_graph
+from ac_experiment.experiments import (Experiment, ExperimentError, Run, available, check_duration,
+                                       check_run_parameters, load_experiment, with_duration)
+from ac_experiment.graph import NODE_MODULES, GraphSpec, run_graph
+from ac_experiment.outputs import OutputError, Outputs, prepare
+
+LOGGED_PROCESSES = tuple(NODE_MODULES) + ('ac_record',)  # run_graph writes logs/<run>/<process>.log
 
 PROGRESS = re.compile(r'simulated ([0-9.]+) s of ([0-9.]+) s')
 
@@ -78,17 +84,55 @@ class Progress:
         self._last_line = text
 
 
-def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float]) -> int:
+def check_runs(experiment: Experiment, duration: Optional[float]) -> None:
+    """ExperimentError for a --duration, or a run under it, that could not run."""
+    if duration is None:
+        return  # load_experiment checked every run as written
+    check_duration(duration)
+    for run in experiment.runs:
+        try:
+            check_run_parameters(with_duration(run.parameters, duration))
+        except ExperimentError as exc:
+            raise ExperimentError(f'run {run.run_id} with --duration {duration:g}: {exc}') from None
+
+
+def figure_files(experiment: Experiment) -> List[str]:
+    return [f['file'] for f in experiment.figures] + [f for s in experiment.sections for f in figure_files(s)]
+
+
+def experiment_outputs(experiment: Experiment, out_dir: Path) -> Outputs:
+    """What an earlier run of this experiment left in out_dir; nothing else there is touched."""
+    outputs = Outputs(out_dir)
+    for name in ['metrics.json', 'report.md'] + figure_files(experiment):
+        path = out_dir / name
+        if path.resolve().is_relative_to(out_dir.resolve()):  # a figure named ../x is not ours to remove
+            outputs.add_file(path)
+    logs = out_dir / 'logs'
+    for run in experiment.runs:
+        outputs.add_bag(out_dir / bag_name(run))
+        outputs.add_file(logs / f'{bag_name(run)}.params.yaml')
+        for process in LOGGED_PROCESSES:
+            outputs.add_file(logs / bag_name(run) / f'{process}.log')
+        outputs.add_dir(logs / bag_name(run))
+    outputs.add_dir(logs)
+    return outputs
+
+
+def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float], overwrite: bool = False) -> int:
     experiment = load_experiment(name)
+    check_runs(experiment, duration)
     out_dir = out / experiment.name
-    if out_dir.exists():
-        shutil.rmtree(out_dir)
-    (out_dir / 'logs').mkdir(parents=True)
     runs = experiment.runs
-    durations = {r.run_id: run_duration(r, duration) for r in runs}
-    progress = Progress(runs, out_dir, durations)
     own = {int(os.environ['ROS_DOMAIN_ID'])} if os.environ.get('ROS_DOMAIN_ID') else set()
     domains = dict(zip((r.run_id for r in runs), claim_domains(len(runs), avoid=own)))
+    try:  # the first step that touches the disk, once everything else is known to be fine
+        prepare(experiment_outputs(experiment, out_dir), overwrite, 'choose another --out')
+        (out_dir / 'logs').mkdir(parents=True, exist_ok=True)
+    except BaseException:
+        release(domains.values())
+        raise
+    durations = {r.run_id: run_duration(r, duration) for r in runs}
+    progress = Progress(runs, out_dir, durations)
     metrics: Dict[str, Dict[str, Any]] = {}
     bags: Dict[str, Path] = {}
     failures: Dict[str, str] = {}
@@ -162,18 +206,24 @@ def main(argv: Optional[List[str]] = None) -> int:
     run.add_argument('--jobs', type=int, default=os.cpu_count() or 1, help='runs in parallel (default: cores)')
     run.add_argument('--duration', type=float, default=None,
                      help='simulated seconds per run, overriding the params (for a quick look)')
+    run.add_argument('--overwrite', action='store_true',
+                     help='replace what an earlier run wrote to <out>/<name> (bags, logs, metrics.json, '
+                          'report.md, figures); other files stay')
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    if args.command == 'list':
-        for name in available():
-            print(f'{name:10} {load_experiment(name).description}')
-        return 0
-    if args.jobs < 1:
+    if args.command == 'run' and args.jobs < 1:
         parser.error('--jobs must be ≥ 1')
     try:
-        return run_experiment(args.name, args.out, args.jobs, args.duration)
-    except (ExperimentError, NoFreeDomain) as exc:
+        if args.command == 'list':
+            for name in available():
+                print(f'{name:10} {load_experiment(name).description}')
+            return 0
+        return run_experiment(args.name, args.out, args.jobs, args.duration, args.overwrite)
+    except (ExperimentError, OutputError, NoFreeDomain) as exc:
         print(f'ac_experiment: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:  # creating the output directory
+        print(f'ac_experiment: {exc.filename or args.out}: {exc.strerror or exc}', file=sys.stderr)
         return 2
 
 

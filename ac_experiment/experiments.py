@@ -16,20 +16,25 @@ from typing import Any, Dict, List, Mapping, Optional
 
 import yaml
 
-from ac_common.parameter_spec import ParameterValueError, resolve
+from ac_common.parameter_spec import ParameterValueError, check_value, is_ros_parameter, node_parameters, resolve
+from ac_common.params_file import params_file_problem
 from ac_common.paths import share_path
-from ac_controller.parameters import CONTROLLER_SPECS
-from ac_sim.parameters import SIM_SPECS
+from ac_controller.parameters import CONTROLLER_SPECS, build_law, check_adaptation_step
+from ac_sim.parameters import SIM_SPECS, build_options, build_plant
 from ac_trajectory.parameters import TRAJECTORY_SPECS, build_trajectory
 
 NODE_SPECS = {'ac_sim': SIM_SPECS, 'ac_trajectory': TRAJECTORY_SPECS, 'ac_controller': CONTROLLER_SPECS}
-# Parameters rclpy itself declares; a params file may set them.
-ROS_PARAMETERS = {'use_sim_time'}
+# What each node builds from its values at start-up; a run checks the same before it starts.
+NODE_BUILDERS = {'ac_sim': lambda v: (build_plant(v), build_options(v)), 'ac_trajectory': build_trajectory,
+                 'ac_controller': build_law}
+# Parameters rclpy itself declares; a params file may set them (and qos_overrides.*).
+ROS_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
+DURATION_SPEC = next(s for s in SIM_SPECS if s.name == 'duration')
 
 
 def node_values(values: Mapping[str, Any]) -> Dict[str, Any]:
     """A node's own parameters: without those rclpy declares (use_sim_time, qos_overrides.*)."""
-    return {k: v for k, v in values.items() if k not in ROS_PARAMETERS and not k.startswith('qos_overrides.')}
+    return {k: v for k, v in values.items() if not is_ros_parameter(k)}
 
 
 class ExperimentError(ValueError):
@@ -84,20 +89,20 @@ def load_experiment(name_or_path: str, *, _stack: Optional[List[str]] = None,
     if not path.suffix:
         path = (_directory or experiments_dir()) / f'{name_or_path}.yaml'
     if not path.is_file():
+        if path.suffix or path.exists():
+            raise ExperimentError(f'experiment file {path}: {"not a file" if path.exists() else "no such file"}')
         raise ExperimentError(f'no experiment {name_or_path!r}; known: {", ".join(available())}')
     name = path.stem
     stack = (_stack or []) + [name]
     if name in (_stack or []):
         raise ExperimentError(f'experiment includes itself: {" → ".join(stack)}')
-    try:
-        doc = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ExperimentError(f'{path}: not valid YAML: {exc}') from None
-    if not isinstance(doc, dict):
-        raise ExperimentError(f'{path}: expected a mapping at the top level')
+    doc = _read_experiment(path)
     unknown = set(doc) - {'description', 'params_file', 'runs', 'claims', 'figures', 'include'}
     if unknown:
         raise ExperimentError(f'{path}: unknown keys {sorted(unknown)}')
+    for key in ('include', 'runs', 'claims', 'figures'):
+        if not isinstance(doc.get(key) or [], list):
+            raise ExperimentError(f'{path}: {key!r} must be a list, got {type(doc[key]).__name__} {doc[key]!r}')
     exp = Experiment(name, str(doc.get('description', name)))
     for included in doc.get('include') or []:
         section = load_experiment(str(included), _stack=stack, _directory=path.parent)
@@ -115,6 +120,8 @@ def load_experiment(name_or_path: str, *, _stack: Optional[List[str]] = None,
                           for c in doc.get('claims') or []]
         section.figures = list(doc.get('figures') or [])
         for fig in section.figures:
+            if not isinstance(fig, dict) or not isinstance(fig.get('runs', []), list):
+                raise ExperimentError(f'{path}: figure {fig!r}: needs kind, runs (a list) and file')
             missing = [r for r in fig.get('runs', []) if r not in {x.run_id.split('/', 1)[1] for x in section.runs}]
             if missing or fig.get('kind') not in ('comparison', 'assumption_w') or not fig.get('file'):
                 raise ExperimentError(f'{path}: figure {fig!r}: needs kind comparison|assumption_w, a file '
@@ -126,39 +133,116 @@ def load_experiment(name_or_path: str, *, _stack: Optional[List[str]] = None,
     return exp
 
 
+def _read_experiment(path: Path) -> Dict[str, Any]:
+    """The experiment file's top-level mapping, or ExperimentError in one line."""
+    try:
+        doc = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ExperimentError(f'experiment file {path}: cannot be read ({getattr(exc, "strerror", None) or exc})') \
+            from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+        raise ExperimentError(f'experiment file {path}: malformed YAML ({problem}{where})') from None
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise ExperimentError(f'experiment file {path}: the top level is a {type(doc).__name__}, not a mapping '
+                              f'of description, params_file, runs, claims, figures, include')
+    return doc
+
+
+def read_params_file(params_file: Path) -> Dict[str, Dict[str, Any]]:
+    """{node: ros__parameters} for the three nodes from a ROS 2 params file ('/**' applies to each).
+
+    ExperimentError, naming the file, for a missing, malformed or misshapen file (the
+    same checks a node makes before rclpy reads it) and for a section of an unknown node.
+    """
+    problem = params_file_problem(str(params_file))
+    if problem is not None:
+        raise ExperimentError(problem)
+    data = yaml.safe_load(Path(params_file).read_text(encoding='utf-8')) or {}
+    unknown = [key for key in data if key != '/**' and str(key).lstrip('/') not in NODE_SPECS]
+    if unknown:
+        raise ExperimentError(f'params file {params_file}: unknown node {unknown[0]!r}; known: '
+                              f'{", ".join(NODE_SPECS)} (and /** for all)')
+    try:
+        return {node: node_parameters(data, node) for node in NODE_SPECS}
+    except ValueError as exc:
+        raise ExperimentError(f'params file {params_file}: {exc}') from None
+
+
 def _base_parameters(path: Path, params_file: Optional[str]) -> Dict[str, Dict[str, Any]]:
     if params_file is None:
         return {}
-    base_path = (path.parent / params_file).resolve()
+    if not isinstance(params_file, str):
+        raise ExperimentError(f'{path}: params_file must be a file name, got {params_file!r}')
     try:
-        data = yaml.safe_load(base_path.read_text()) or {}
-    except OSError as exc:
-        raise ExperimentError(f'{path}: params_file {params_file!r}: {exc}') from None
-    return {node: dict((section or {}).get('ros__parameters') or {}) for node, section in data.items()}
+        return read_params_file((path.parent / params_file).resolve())
+    except ExperimentError as exc:
+        raise ExperimentError(f'{path}: {exc}') from None
 
 
 def _run(path: Path, experiment: str, base: Mapping[str, Dict[str, Any]], entry: Any, index: int) -> Run:
     if not isinstance(entry, dict) or 'name' not in entry:
         raise ExperimentError(f'{path}: run #{index + 1} needs a name')
     params = copy.deepcopy(dict(base))
-    for node, overrides in (entry.get('parameters') or {}).items():
+    node_overrides = entry.get('parameters') or {}
+    if not isinstance(node_overrides, dict):
+        raise ExperimentError(f'{path}: run {entry["name"]!r}: parameters must map node names to parameters')
+    for node, overrides in node_overrides.items():
         if node not in NODE_SPECS:
             raise ExperimentError(f'{path}: run {entry["name"]!r}: unknown node {node!r}; '
                                   f'known: {", ".join(NODE_SPECS)}')
+        if not isinstance(overrides or {}, dict):
+            raise ExperimentError(f'{path}: run {entry["name"]!r}, node {node}: expected a mapping of '
+                                  f'parameter names to values, got {overrides!r}')
         params.setdefault(node, {}).update(overrides or {})
-    for node, values in params.items():
-        if node not in NODE_SPECS:
-            raise ExperimentError(f'{path}: unknown node {node!r} in the params file')
-        try:
-            resolve(NODE_SPECS[node], node_values(values))
-        except ParameterValueError as exc:
-            raise ExperimentError(f'{path}: run {entry["name"]!r}, node {node}: {exc}') from None
     try:
-        check_initial_error(params)
+        check_run_parameters(params)
     except ExperimentError as exc:
         raise ExperimentError(f'{path}: run {entry["name"]!r}: {exc}') from None
     run_id = f'{experiment}/{entry["name"]}'
     return Run(run_id, str(entry.get('label', entry['name'])), experiment, params)
+
+
+def check_run_parameters(params: Mapping[str, Mapping[str, Any]]) -> None:
+    """Everything a run's nodes would refuse at start-up, checked before anything starts.
+
+    Each node's values are resolved against its specs and built into what the node builds
+    (an unknown name, a bad value or an inconsistent set is refused); then the rules only
+    the whole run knows: ϑ0 > |e(0)| (`check_initial_error`) and k2·dt < 1 for the
+    plant's dt (`check_adaptation_step`).  ExperimentError names the node and parameter.
+    """
+    values: Dict[str, Dict[str, Any]] = {}
+    for node, specs in NODE_SPECS.items():
+        try:
+            values[node] = resolve(specs, node_values(params.get(node, {})))
+            NODE_BUILDERS[node](values[node])
+        except ValueError as exc:  # ParameterValueError, or a builder's own check
+            raise ExperimentError(f'node {node}: {exc}') from None
+    check_initial_error(params)
+    try:
+        check_adaptation_step(values['ac_controller'], values['ac_sim']['dt'])
+    except ParameterValueError as exc:
+        raise ExperimentError(str(exc)) from None
+
+
+def check_duration(duration: float) -> float:
+    """A --duration override checked like the plant's `duration` parameter."""
+    try:
+        return check_value(DURATION_SPEC, duration)
+    except ParameterValueError as exc:
+        raise ExperimentError(f'--duration {duration:g}: {exc} simulated seconds') from None
+
+
+def with_duration(params: Mapping[str, Mapping[str, Any]], duration: Optional[float]) -> Dict[str, Dict[str, Any]]:
+    """A copy of a run's parameters with the plant's duration overridden (None: unchanged)."""
+    out = {node: dict(values) for node, values in params.items()}
+    if duration is not None:
+        out.setdefault('ac_sim', {})['duration'] = duration
+    return out
 
 
 def check_initial_error(params: Mapping[str, Mapping[str, Any]]) -> None:

@@ -1,33 +1,32 @@
 """`ac_run`: one scenario through the three nodes as processes, recorded and analysed.
 
-    ac_run [--params-file config/sec52.yaml] [--name sec52] [--out bags] [--duration S]
+    ac_run [--params-file config/sec52.yaml] [--name sec52] [--out bags] [--duration S] [--overwrite]
 
-Starts the recorder, ac_trajectory, ac_controller and ac_sim as separate processes on a
-ROS domain of the run's own (loopback discovery unless the environment says otherwise),
-waits for the plant to finish, stops the others with SIGINT, then writes
-`<out>/<name>/metrics.json` and `<out>/<name>/plot.png` and prints the metrics.
+Checks the params file and every parameter (as the nodes will, and what only the whole
+run knows) before anything starts or any file is touched.  Then starts the recorder,
+ac_trajectory, ac_controller and ac_sim as separate processes on a ROS domain of the
+run's own (loopback discovery unless the environment says otherwise), waits for the
+plant to finish, stops the others with SIGINT, then writes `<out>/<name>/metrics.json`
+and `<out>/<name>/plot.png` and prints the metrics.  An existing `<out>/<name>` is
+refused; `--overwrite` removes only what ac_run wrote there (the bag, metrics.json,
+plot.png) and refuses a directory that holds anything else.  Bad input: one line, rc 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
-import shutil
 import sys
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import List, Optional
 
-import yaml
-
-from ac_common.domains import claim_domains
-from ac_common.parameter_spec import ParameterValueError, node_parameters
+from ac_common.domains import NoFreeDomain, claim_domains
 from ac_common.paths import share_path
-from ac_experiment.experiments import NODE_SPECS, ExperimentError, check_initial_error
+from ac_experiment.experiments import (ExperimentError, check_duration, check_run_parameters, read_params_file,
+                                       with_duration)
 from ac_experiment.graph import GraphSpec, run_graph
-
-def _params_of(params_file: Path) -> Dict[str, Dict[str, Any]]:
-    data = yaml.safe_load(Path(params_file).read_text()) or {}
-    return {node: node_parameters(data, node) for node in NODE_SPECS}
+from ac_experiment.outputs import RUN_FILES, OutputError, Outputs, prepare
 
 
 def run_domain_id() -> int:
@@ -44,28 +43,49 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--name', default='sec52', help='bag name under --out (default: sec52)')
     parser.add_argument('--out', type=Path, default=Path('bags'), help='where bags go (default: bags)')
     parser.add_argument('--duration', type=float, default=None, help='simulated seconds (default: the params file)')
-    parser.add_argument('--overwrite', action='store_true', help='replace an existing bag of that name')
+    parser.add_argument('--overwrite', action='store_true', help='replace what an earlier ac_run wrote to <out>/<name> (its bag, metrics.json, plot.png)')
     parser.add_argument('--timeout', type=float, default=900.0, help='wall-time limit of the run [s]')
     return parser
 
 
+def check_run(params_file: Path, duration: Optional[float]) -> None:
+    """ExperimentError, in one line, for anything that would stop the run after it started."""
+    if duration is not None:
+        check_duration(duration)
+    params = read_params_file(params_file)
+    try:
+        check_run_parameters(with_duration(params, duration))
+    except ExperimentError as exc:
+        raise ExperimentError(f'params file {params_file}: {exc}') from None
+
+
+def run_outputs(out: Path, name: str) -> Outputs:
+    """What an earlier ac_run left at <out>/<name> (OutputError if it holds anything else)."""
+    outputs = Outputs(out)
+    outputs.add_bag(out / name, RUN_FILES)
+    return outputs
+
+
 def main(argv: Optional[List[str]] = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.timeout) and args.timeout > 0.0):
+        parser.error(f'--timeout must be a positive number of seconds, got {args.timeout:g}')
     params_file = args.params_file or share_path('config', 'sec52.yaml')
     bag_dir = args.out / args.name
-    if bag_dir.exists():
-        if not args.overwrite:
-            print(f'ac_run: {bag_dir} exists; choose another --name or pass --overwrite', file=sys.stderr)
-            return 2
-        shutil.rmtree(bag_dir)
     try:
-        check_initial_error(_params_of(params_file))
-    except (ExperimentError, ParameterValueError, OSError) as exc:
-        print(f'ac_run: {params_file}: {exc}', file=sys.stderr)
+        check_run(params_file, args.duration)
+        domain = run_domain_id()
+        # Last: the first step that touches the disk.
+        prepare(run_outputs(args.out, args.name), args.overwrite, 'choose another --name')
+        args.out.mkdir(parents=True, exist_ok=True)
+    except (ExperimentError, OutputError, NoFreeDomain) as exc:
+        print(f'ac_run: {exc}', file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    overrides = {'ac_sim': {'duration': args.duration}} if args.duration else {}
-    domain = run_domain_id()
+    except OSError as exc:
+        print(f'ac_run: {exc.filename or bag_dir}: {exc.strerror or exc}', file=sys.stderr)
+        return 2
+    overrides = {'ac_sim': {'duration': args.duration}} if args.duration is not None else {}
     print(f'ac_run: {params_file} → {bag_dir} (ROS_DOMAIN_ID={domain})', flush=True)
     result = run_graph(GraphSpec(params_file=params_file, overrides=overrides, bag_dir=bag_dir,
                                  log_dir=args.out / f'{args.name}.log', domain_id=domain,

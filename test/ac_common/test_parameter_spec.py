@@ -7,8 +7,9 @@ import math
 
 import pytest
 
-from ac_common.parameter_spec import (ParameterSpec, ParameterValueError, check_value, node_parameters, resolve,
-                                      spec_table)
+from ac_common.parameter_spec import (ParameterSpec, ParameterValueError, ParamsFileError, check_value,
+                                      is_ros_parameter, node_parameters, resolve, spec_table,
+                                      unknown_names_message)
 
 FLOAT = ParameterSpec('kappa', 0.1, 'a gain', 0.0, 10.0)
 INT = ParameterSpec('queue_depth', 10, 'an integer', 1, 100)
@@ -64,6 +65,32 @@ def test_resolve_rejects_unknown_names():
     with pytest.raises(ParameterValueError) as info:
         resolve(SPECS, {'kapa': 0.2, 'kappa': 0.2})
     assert 'kapa' in str(info.value)
+
+
+def test_unknown_names_come_with_the_closest_known_one():
+    with pytest.raises(ParameterValueError) as info:
+        resolve(SPECS, {'kapa': 0.2})
+    assert str(info.value) == "unknown parameter 'kapa' (did you mean 'kappa'?)"
+    # With no close match the known names are listed, so the user can pick.
+    message = unknown_names_message(['zzz', 'servo_gian'], [s.name for s in SPECS])
+    assert message.startswith("unknown parameters 'zzz', 'servo_gian' (did you mean 'servo_gain'?); known: ")
+    assert all(s.name in message.split('known: ')[1] for s in SPECS)
+
+
+def test_ros_parameters_are_not_a_nodes_own():
+    assert is_ros_parameter('use_sim_time') and is_ros_parameter('start_type_description_service')
+    assert is_ros_parameter('qos_overrides./ac/controller_state.publisher.depth')
+    assert not is_ros_parameter('kappa') and not is_ros_parameter('qos_overrides')
+
+
+@pytest.mark.parametrize('data, says', [
+    ({'ac_sim': 5}, "'ac_sim'"),
+    ({'/**': ['x']}, "'/**'"),
+    ({'ac_sim': {'ros__parameters': [1, 2]}}, 'ros__parameters'),
+])
+def test_node_parameters_names_a_misshapen_section(data, says):
+    with pytest.raises(ParamsFileError, match=says.replace('*', r'\*')):
+        node_parameters(data, 'ac_sim')
 
 
 def test_resolve_checks_overrides():

@@ -26,6 +26,17 @@ def test_runner_writes_bags_metrics_report_and_figures(tmp_path, capsys):
     for bag in ('fig7_8__adcbc', 'fig7_8__acbc'):
         assert (out_dir / bag / 'metadata.yaml').is_file()
     assert 'claims PASS' in capsys.readouterr().out
+    # Every file the run wrote is one --overwrite knows as its own; a user's file is not.
+    from ac_experiment.experiment_cli import experiment_outputs
+    from ac_experiment.experiments import load_experiment
+    from ac_experiment.outputs import prepare
+    written = sorted(p for p in out_dir.rglob('*') if p.is_file())
+    (out_dir / 'notes.txt').write_text('mine')
+    outputs = experiment_outputs(load_experiment('fig7_8'), out_dir)
+    assert sorted(outputs.files) == written
+    assert main(['run', 'fig7_8', '--duration', '2', '--out', str(tmp_path)]) == 2  # not without --overwrite
+    prepare(outputs, True, '')
+    assert [p.name for p in out_dir.iterdir()] == ['notes.txt']
 
 
 def test_unknown_experiment_is_a_clear_error(tmp_path, capsys):

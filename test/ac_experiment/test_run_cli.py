@@ -116,3 +116,20 @@ def test_regression_check_catches_a_changed_gain(recorded, tmp_path):
     other = analyze([recorded], ['kappa'], changed, regression=True, plot=None)['bags'][0]['regression']
     assert same['identical'] and max(same['max_abs_diff_Nm']) == 0.0
     assert not other['identical'] and max(other['max_abs_diff_Nm']) > 1.0
+
+
+def test_the_bag_ac_run_wrote_is_all_its_own_and_is_kept_on_a_refused_rerun(recorded, tmp_path, capsys):
+    """--overwrite may remove every file of a real run (nothing there is foreign), and a rerun
+    that is refused (no --overwrite, or --overwrite with a NaN parameter) leaves it as it was."""
+    from ac_experiment.run_cli import run_outputs
+    before = {p.name: p.read_bytes() for p in recorded.iterdir()}
+    assert {'metadata.yaml', 'short_0.mcap', 'metrics.json', 'plot.png'} <= set(before)
+    outputs = run_outputs(recorded.parent, recorded.name)  # raises if anything there is not its own
+    assert sorted(p.name for p in outputs.files) == sorted(before)
+    bad = tmp_path / 'nan.yaml'
+    bad.write_text('ac_controller:\n  ros__parameters:\n    kappa: .nan\n')
+    out = ['--out', str(recorded.parent), '--name', recorded.name, '--duration', str(DURATION)]
+    assert ac_run(out) == 2
+    assert ac_run(out + ['--overwrite', '--params-file', str(bad)]) == 2
+    assert "'kappa'" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in recorded.iterdir()} == before
