@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import difflib
 import math
+import dataclasses
+import typing
 from dataclasses import dataclass
-from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Type, TypeVar
 
 # Parameters rclpy declares on every node, and the prefix of those it declares for a
 # publisher's QoS overrides; a params file may set them for any node.
@@ -88,6 +90,48 @@ def resolve(specs: Iterable[ParameterSpec], overrides: Mapping[str, Any]) -> Dic
     if unknown:
         raise ParameterValueError(unknown_names_message(unknown, known))
     return {s.name: check_value(s, overrides.get(s.name, s.default)) for s in specs}
+
+
+T = TypeVar('T')
+
+
+def spec_type(spec: ParameterSpec) -> Any:
+    """The Python type of a spec's values: bool, str, int, float or Tuple[float, ...] of its length."""
+    default = spec.default
+    if isinstance(default, tuple):
+        return Tuple[tuple(float for _ in default)]
+    for kind in (bool, str, int, float):  # bool before int: True is an int too
+        if isinstance(default, kind):
+            return kind
+    raise TypeError(f'parameter {spec.name!r}: unsupported default {default!r}')
+
+
+def typed(cls: Type[T], values: Mapping[str, Any]) -> T:
+    """The frozen dataclass `cls`, each field taken by name from checked `values`.
+
+    Parameters
+    ----------
+    cls
+        A dataclass whose fields are named and typed like a node's specs
+        (`field_mismatches` says where they are not).
+    values
+        Checked values by name, as `resolve` or a node's declaration returns them.
+    """
+    return cls(**{f.name: values[f.name] for f in dataclasses.fields(cls)})  # type: ignore[call-arg]
+
+
+def field_mismatches(cls: type, specs: Iterable[ParameterSpec]) -> List[str]:
+    """How the dataclass `cls` differs from `specs`: names on one side only, or another type.
+
+    Empty when every spec is a field of the same name and type and there is no other field.
+    """
+    hints = typing.get_type_hints(cls)
+    by_name = {s.name: s for s in specs}
+    problems = [f'{name!r} is a spec but not a field' for name in by_name if name not in hints]
+    problems += [f'{name!r} is a field but not a spec' for name in hints if name not in by_name]
+    problems += [f'{name!r} is typed {hints[name]} but its spec holds {spec_type(spec)}'
+                 for name, spec in by_name.items() if name in hints and hints[name] != spec_type(spec)]
+    return problems
 
 
 def unknown_names_message(unknown: Sequence[str], known: Iterable[str], prefix: str = 'unknown parameter') -> str:

@@ -3,11 +3,13 @@ the error names the parameter)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Tuple
 
 import pytest
 
-from ac_common.parameter_spec import (ParameterSpec, ParameterValueError, ParamsFileError, check_value,
+from ac_common.parameter_spec import (field_mismatches, typed, ParameterSpec, ParameterValueError, ParamsFileError, check_value,
                                       is_ros_parameter, node_parameters, resolve, spec_table,
                                       unknown_names_message)
 
@@ -144,3 +146,36 @@ def test_spec_table_lists_every_parameter():
     for spec, row in zip(SPECS, table[2:]):
         assert f'`{spec.name}`' in row and spec.description in row
     assert 'nominal, paper_sec52' in table[2 + SPECS.index(STRING)]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Good:
+    gain: float
+    steps: int
+    limits: Tuple[float, float]
+    mode: str
+
+
+@dataclasses.dataclass(frozen=True)
+class _Bad:
+    gain: int
+    limits: Tuple[float, float, float]
+    mode: str
+    extra: bool
+
+
+def test_typed_builds_the_frozen_struct_and_field_mismatches_finds_every_difference():
+    specs = [ParameterSpec('gain', 1.0, 'a gain'), ParameterSpec('steps', 3, 'a count'),
+             ParameterSpec('limits', (1.0, 2.0), 'two limits'), ParameterSpec('mode', 'a', 'a mode')]
+    assert field_mismatches(_Good, specs) == []
+    problems = field_mismatches(_Bad, specs)
+    assert len(problems) == 4
+    assert any("'steps' is a spec but not a field" in p for p in problems)
+    assert any("'extra' is a field but not a spec" in p for p in problems)
+    assert any(p.startswith("'gain' is typed") for p in problems)
+    assert any(p.startswith("'limits' is typed") for p in problems)
+    built = typed(_Good, resolve(specs, {'gain': 2}))
+    assert built == _Good(gain=2.0, steps=3, limits=(1.0, 2.0), mode='a')
+    assert isinstance(built.gain, float)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        built.gain = 3.0  # type: ignore[misc]
