@@ -13,6 +13,7 @@ EFFORT_COMMAND_TOPIC = '/ac/effort_command'
 CONTROLLER_STATE_TOPIC = '/ac/controller_state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 PLANT_TRUTH_TOPIC = '/ac/plant_truth'
+PLANT_INFO_TOPIC = '/ac/plant_info'  # latched: dt, last stamp, mode (`ac_common.timeline.PlantInfo`)
 
 # Every topic of the stack with its ROS type name, in the order data flows.
 STACK_TOPICS: Dict[str, str] = {
@@ -23,12 +24,15 @@ STACK_TOPICS: Dict[str, str] = {
     CONTROLLER_STATE_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     PLANT_TRUTH_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+    PLANT_INFO_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 # Name of the DiagnosticStatus carrying the per-step controller state.
 CONTROLLER_STATE_STATUS = 'ac_controller/state'
 # Name of the DiagnosticStatus carrying the plant's ground truth per state.
 PLANT_TRUTH_STATUS = 'ac_sim/ground_truth'
+# Name of the DiagnosticStatus carrying the plant's info (once per run, latched).
+PLANT_INFO_STATUS = 'ac_sim/plant_info'
 
 
 def stamp_to_ns(stamp) -> int:

@@ -66,10 +66,11 @@ PLANT_INFO_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliabilit
 # dropped by the queue (and counted from the gaps in the stamps), never worked through.
 REALTIME_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.VOLATILE)
-# Realtime: the most samples an out-of-loop stream (controller state, plant truth) keeps for
-# its readers.  A deep history lets one late or slow observer stall the publishing node
-# (Fast DDS re-sends the whole history to it); lockstep keeps LOOP_QOS's depth.
-REALTIME_STREAM_DEPTH = 100
+# Realtime: the history depth of every topic the nodes publish per step (1 s at 1 kHz).
+# With LOOP_QOS's 10000 samples one late, slow observer makes a publish() block for
+# 0.3 s (Fast DDS serving it the history); at 1000 or less it stays within 2 ms.  Lockstep,
+# which has no deadline, keeps the full history for its observers.
+REALTIME_STREAM_DEPTH = 1000
 
 
 class StartupError(Exception):

@@ -35,6 +35,10 @@ Command stamps
     passes without one; then the safe effort is applied.
     In both modes a command for a stamp already answered means a second source of
     commands: it is never applied (a stamp is applied at most once).
+    A command may carry the state it answers (JointState position and velocity, by joint
+    name; ac_controller sends them).  It is then applied only if that is exactly the state
+    this plant published with its stamp: a command computed from another plant's state is
+    refused (`other_state`).  Without them (a hand-written command) the stamp decides.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ from dataclasses import dataclass
 from typing import Iterable, List, Optional, Sequence, Tuple
 
 from ac_common.interface import JointNameError, joint_indices, pick
+from ac_common.timeline import UNKNOWN_NODE_NAME  # noqa: F401  (re-exported for ac_sim.sim_node)
 from ac_sim.crane_model import CraneParameters, Vector2, gravity_vector
 
 # Rejection categories, each counted on /diagnostics.
@@ -55,10 +60,10 @@ REJECT_NOT_A_STATE = 'stamp_not_a_state'
 REJECT_TOO_OLD = 'stamp_too_old'
 REJECT_ANSWERED = 'stamp_already_answered'
 REJECT_CONFLICT = 'several_controllers'
+REJECT_OTHER_STATE = 'other_state'
+REJECT_SECOND_PLANT = 'second_plant'
 REJECT_CATEGORIES = (REJECT_NON_FINITE, REJECT_JOINTS, REJECT_LENGTH, REJECT_FUTURE, REJECT_NOT_A_STATE,
-                     REJECT_TOO_OLD, REJECT_ANSWERED, REJECT_CONFLICT)
-
-UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'  # what rmw reports before a peer's node info arrives
+                     REJECT_TOO_OLD, REJECT_ANSWERED, REJECT_CONFLICT, REJECT_OTHER_STATE, REJECT_SECOND_PLANT)
 
 
 def safe_effort(nominal: CraneParameters, q: Vector2, dq: Vector2, damping: Vector2) -> Vector2:
@@ -196,3 +201,21 @@ def parse_effort(names: Sequence[str], effort: Sequence[float]) -> Vector2:
     if not (math.isfinite(u1) and math.isfinite(u2)):
         raise CommandError(REJECT_NON_FINITE, f'non-finite effort {list(effort)!r}')
     return (u1, u2)
+
+
+def parse_answered_state(names: Sequence[str], position: Sequence[float],
+                         velocity: Sequence[float]) -> Optional[Tuple[float, float, float, float]]:
+    """(q1, q2, q̇1, q̇2) a command says it answers, by joint name; None when it carries none.
+
+    Called after `parse_effort`, so the names are valid.  CommandError when only one of the
+    two arrays is given, or either has the wrong length.
+    """
+    if not position and not velocity:
+        return None
+    idx = joint_indices(names)
+    try:
+        q1, q2 = pick(position, idx, 'position of the answered state')
+        v1, v2 = pick(velocity, idx, 'velocity of the answered state')
+    except ValueError as exc:
+        raise CommandError(REJECT_LENGTH, str(exc)) from None
+    return (q1, q2, v1, v2)

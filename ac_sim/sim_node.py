@@ -34,19 +34,30 @@ In both modes:
   command refused for the pending stamp is applied; if different ones were refused, none
   is, and the plant waits (restart the remaining controller; it is then sent the pending
   state).
+- a second plant (`ac_common.timeline.second_plant`: another live publisher endpoint on
+  /clock, /joint_states or /ac/plant_info, told apart by GID, since two plants are both
+  `/ac_sim`): the plant reports ERROR naming the publishers' nodes and GIDs and pauses (no
+  new state, no step, no "run complete") until the extra endpoints are gone.  A command
+  for the pending state that arrives meanwhile is kept (lockstep) and applied when the
+  pause ends if it is the only one; otherwise the pending state is sent again.  A command
+  that carries the state it answers (position, velocity) is applied only to that state,
+  so a command computed from another plant's state is never applied (`other_state`);
 - /diagnostics (status 'ac_sim: plant'): once per wall second in realtime, once per
   simulated second in lockstep (and once per wall second while the loop waits), and at
   once when the watchdog or a controller conflict changes the level.
 
 Every loop topic is reliable, transient local and deep, so observers (a recorder) get the
-whole run even when they match late.  The loop's own nodes subscribe to live samples only,
+whole run even when they match late (realtime keeps REALTIME_STREAM_DEPTH samples: a deeper
+history lets a late, slow observer stall the publisher).  The loop's own nodes subscribe to live samples only,
 and in lockstep the plant sends the pending state again when a subscriber matched while the
 loop has been waiting for STALL_RESEND_SEC (and anyway every STALL_REPEAT_SEC of waiting:
 a link between two peers may match after the pending tick went out), so a late or restarted
 peer answers exactly the pending step: no start order deadlocks, and no history is answered
 twice.
 /ac/plant_truth carries, per state, the true parameters and true M(q) (what only the
-plant knows; analysis needs them for Assumption 1's W, Eqs. 24–27).
+plant knows; analysis needs them for Assumption 1's W, Eqs. 24–27).  /ac/plant_info, sent
+once and latched, tells the peers dt, the last stamp, the mode and command_timeout, so they
+can follow the plant's timeline (`ac_common.timeline`).
 """
 
 from __future__ import annotations
@@ -66,15 +77,19 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES,
-                                 JOINT_STATES_TOPIC, PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC)
+                                 JOINT_STATES_TOPIC, PLANT_INFO_STATUS, PLANT_INFO_TOPIC, PLANT_TRUTH_STATUS,
+                                 PLANT_TRUTH_TOPIC)
 from ac_common.parameter_spec import ParameterValueError
-from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, STREAM_QOS_OVERRIDES, StartupError,
-                           declare_parameters, fresh, ns_to_stamp, run_node, stamp_to_ns)
+from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, PLANT_INFO_QOS, REALTIME_STREAM_DEPTH,
+                           STREAM_QOS_OVERRIDES, StartupError, declare_parameters, fresh, ns_to_stamp, run_node,
+                           stamp_to_ns)
+from ac_common.timeline import PlantInfo, second_plant
 from ac_sim.closed_loop import step_count
 from ac_sim.crane_model import Vector2
 from ac_sim.parameters import SIM_SPECS, build_options, build_plant
-from ac_sim.plant_guard import (REJECT_ANSWERED, REJECT_CATEGORIES, REJECT_CONFLICT, UNKNOWN_NODE_NAME, CommandError,
-                                add, controller_conflict, lockstep_stamp_rule, parse_effort, realtime_stamp_rule,
+from ac_sim.plant_guard import (REJECT_ANSWERED, REJECT_CATEGORIES, REJECT_CONFLICT, REJECT_OTHER_STATE,
+                                REJECT_SECOND_PLANT, UNKNOWN_NODE_NAME, CommandError, add, controller_conflict,
+                                lockstep_stamp_rule, parse_answered_state, parse_effort, realtime_stamp_rule,
                                 safe_effort, saturate, window_stats)
 
 NODE_NAME = 'ac_sim'
@@ -85,6 +100,7 @@ STALL_REPEAT_SEC = 2.0  # wall time after which the pending state is sent again 
 REPORT_PERIOD_NS = 1_000_000_000  # /diagnostics period (wall in realtime, simulated in lockstep)
 GRAPH_CHECK_SEC = 0.1  # how often the command publishers are looked up besides match events
 MAX_CATCH_UP = 50  # realtime: steps run at once after a late tick; more lag is dropped (overrun)
+PLANT_TOPICS = (CLOCK_TOPIC, JOINT_STATES_TOPIC, PLANT_INFO_TOPIC)  # one publisher each per plant
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -120,13 +136,20 @@ class CraneSimNode(Node):
         # A peer that matches while the loop waits (a late trajectory node, a restarted
         # controller) subscribes to live samples only: send it the pending state anew.
         resend = PublisherEventCallbacks(matched=self._on_subscriber_matched)
-        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, LOOP_QOS, event_callbacks=resend)
-        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS, event_callbacks=resend)
+        # Realtime: a shorter history, so that no late or slow observer can stall the plant.
+        loop_qos = fresh(LOOP_QOS)
+        if self.realtime:
+            loop_qos.depth = REALTIME_STREAM_DEPTH
+        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, loop_qos, event_callbacks=resend)
+        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, fresh(loop_qos),
+                                                event_callbacks=resend)
         # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
-        self._truth_pub = self.create_publisher(DiagnosticArray, PLANT_TRUTH_TOPIC, fresh(LOOP_QOS),
+        self._truth_pub = self.create_publisher(DiagnosticArray, PLANT_TRUTH_TOPIC, fresh(loop_qos),
                                                 qos_overriding_options=STREAM_QOS_OVERRIDES)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, fresh(DIAGNOSTICS_QOS),
                                                qos_overriding_options=STREAM_QOS_OVERRIDES)
+        self._info_pub = self.create_publisher(DiagnosticArray, PLANT_INFO_TOPIC, PLANT_INFO_QOS)
+        self._publish_info(values)
         self._command_sub = self.create_subscription(
             JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_INPUT_QOS,
             event_callbacks=SubscriptionEventCallbacks(matched=lambda _status: self._check_publishers()))
@@ -141,6 +164,9 @@ class CraneSimNode(Node):
         self._pending_stamp: Optional[int] = None  # stamp of the newest state published
         self._pending_since = self._published_at  # when it first went out
         self._published_wall: Dict[int, int] = {}  # stamp → steady ns the state went out
+        # stamp → (q1, q2, q̇1, q̇2) published: lockstep the pending state and the one before, realtime
+        # those within command_timeout (a command naming its state is checked against them)
+        self._published_states: Dict[int, Tuple[float, float, float, float]] = {}
 
         # commands
         self.rejected_commands = 0
@@ -157,6 +183,11 @@ class CraneSimNode(Node):
         self._graph_conflict: Optional[List[str]] = None
         self._traffic_conflict_peak: Optional[int] = None  # publisher count while a duplicate stamp is unresolved
         self.conflict: Optional[str] = None  # why commands are refused, or None
+
+        # a second plant on the domain
+        self.second_plant: Optional[str] = None  # why the plant pauses, or None
+        self.second_plant_episodes = 0
+        self._deferred: Dict[Vector2, int] = {}  # lockstep: commands for the pending stamp kept during a pause
 
         # watchdog, saturation, timing
         self.watchdog_engaged = False
@@ -186,10 +217,24 @@ class CraneSimNode(Node):
     def step_index(self) -> int:
         return self._plant.step_index
 
+    def _publish_info(self, values) -> None:
+        """Once, latched: what the peers need to follow this plant's timeline."""
+        info = PlantInfo(self._plant.dt_ns, self._final_step, self._opts.mode, self._opts.command_timeout_ns,
+                         description=(('duration', repr(values['duration'])),
+                                      ('uncertainty_profile', self._profile_name),
+                                      ('initial_position_deg', repr(list(values['initial_position_deg']))),
+                                      ('initial_velocity_deg_per_s', repr(list(values['initial_velocity_deg_per_s'])))))
+        status = DiagnosticStatus(name=PLANT_INFO_STATUS, hardware_id='crane', message=self._opts.mode,
+                                  values=[KeyValue(key=k, value=v) for k, v in info.values()])
+        self._info_pub.publish(DiagnosticArray(status=[status]))  # stamped t_0
+
     # --- start, resend ----------------------------------------------------------------------
 
     def _try_start(self) -> None:
         if self._state_pub.get_subscription_count() < 1 or self._command_sub.get_publisher_count() < 1:
+            return
+        self._check_plants()
+        if self.second_plant is not None:
             return
         self._start_timer.cancel()
         self.destroy_timer(self._start_timer)
@@ -220,7 +265,8 @@ class CraneSimNode(Node):
         # answers a stamp once, so a repeat can never be answered twice).  A normal run
         # never repeats a state.  Not during a controller conflict, so that a newcomer does
         # not answer the pending state as well.
-        if not (self._step_timer is None and self._started and not self.finished and self.conflict is None):
+        if not (self._step_timer is None and self._started and not self.finished and self.conflict is None
+                and self.second_plant is None):
             return
         waited = time.monotonic() - self._published_at
         if (self._matched_since_publish and waited >= STALL_RESEND_SEC) or waited >= STALL_REPEAT_SEC:
@@ -249,8 +295,15 @@ class CraneSimNode(Node):
         stamp = stamp_to_ns(msg.header.stamp)
         try:
             u = parse_effort(msg.name, msg.effort)
+            answered = parse_answered_state(msg.name, msg.position, msg.velocity)
         except CommandError as exc:
             self._reject(exc.category, f'command at {stamp} ns: {exc}')
+            return
+        if answered is not None and stamp in self._published_states and answered != self._published_states[stamp]:
+            # Computed from a state this plant did not publish: another plant's.  (A stamp
+            # no longer kept is left to the stamp rule: too old, or answered already.)
+            self._reject(REJECT_OTHER_STATE, f'command at {stamp} ns answers a state this plant did not publish '
+                                             f'(q, q̇ = {list(answered)!r}): another plant\'s')
             return
         if self._step_timer is not None:
             rule = realtime_stamp_rule(stamp, self._plant.stamp_ns, self._newest_accepted_ns,
@@ -262,6 +315,11 @@ class CraneSimNode(Node):
             if category == REJECT_ANSWERED and self._newest_accepted_ns is not None:
                 self._raise_traffic_conflict(stamp)
             self._reject(category, why)
+            return
+        if self.second_plant is not None:
+            if self._step_timer is None:
+                self._deferred[u] = self._deferred.get(u, 0) + 1
+            self._reject(REJECT_SECOND_PLANT, f'command at {stamp} ns held back: {self.second_plant}')
             return
         if self.conflict is not None:
             if self._step_timer is None:
@@ -306,6 +364,7 @@ class CraneSimNode(Node):
             else:
                 self._traffic_conflict_peak = self._publisher_count
         self._update_conflict()
+        self._check_plants()
 
     def _raise_traffic_conflict(self, stamp: int) -> None:
         self._publisher_count = 0  # look the graph up again now
@@ -353,6 +412,45 @@ class CraneSimNode(Node):
                 f'during the conflict and cannot be told apart; waiting for a command for it '
                 f'(restart the remaining controller)')
 
+    # --- a second plant ----------------------------------------------------------------------
+
+    def _check_plants(self) -> None:
+        """Pause while another live endpoint publishes a plant topic (module docstring)."""
+        if not self.context.ok():
+            return
+        why = second_plant({topic: [(i.node_namespace, i.node_name, i.endpoint_gid)
+                                    for i in self.get_publishers_info_by_topic(topic)] for topic in PLANT_TOPICS})
+        if why == self.second_plant:
+            return
+        was, self.second_plant = self.second_plant, why
+        if why is not None:
+            if was is None:
+                self.second_plant_episodes += 1
+                self._deferred = {}
+            self.get_logger().error(f'{why}; this plant pauses until one remains')
+        else:
+            self.get_logger().info('one plant on the domain again: resuming')
+            self._resume_after_second_plant()
+        if self._started:
+            self._publish_diagnostics()
+
+    def _resume_after_second_plant(self) -> None:
+        deferred, self._deferred = self._deferred, {}
+        if not self._started or self.finished or self._step_timer is not None or self.conflict is not None:
+            return  # not started yet, or realtime steps resume by themselves, or a conflict decides
+        if len(deferred) == 1:
+            (u,) = deferred
+            self.get_logger().info(f'applying the command kept for the pending stamp {self._plant.stamp_ns} ns')
+            self._accept(self._plant.stamp_ns, u, time.monotonic_ns())
+            return
+        if len(deferred) > 1:
+            self.get_logger().error(f'{len(deferred)} different commands for the pending stamp '
+                                    f'{self._plant.stamp_ns} ns arrived during the pause; none is applied')
+        # The controller refused the pending state during the pause (or its answer is
+        # ambiguous): send it again.
+        self.resent_states += 1
+        self._publish_state()
+
     # --- stepping ----------------------------------------------------------------------------
 
     def _realtime_tick(self) -> None:
@@ -367,6 +465,11 @@ class CraneSimNode(Node):
         if self.finished or not self.context.ok():
             return
         dt_ns = self._plant.dt_ns
+        if self.second_plant is not None:
+            # Paused: the schedule moves with the wall clock, so nothing is caught up afterwards.
+            self._t0_ns = time.monotonic_ns() - self._plant.step_index * dt_ns
+            self._last_exec_ns = None
+            return
         ran = 0
         while not self.finished and ran < MAX_CATCH_UP:
             now = time.monotonic_ns()
@@ -480,9 +583,13 @@ class CraneSimNode(Node):
             oldest = stamp_ns - self._opts.command_timeout_ns
             for old in [k for k in self._published_wall if k < oldest]:
                 del self._published_wall[old]
+                self._published_states.pop(old, None)
         else:
             self._published_wall.clear()
+            self._published_states = {k: v for k, v in self._published_states.items()
+                                      if k >= stamp_ns - self._plant.dt_ns}  # this state and the one before
         self._published_wall[stamp_ns] = now
+        self._published_states[stamp_ns] = (s.q1, s.q2, s.dq1, s.dq2)
         # Off the loop's critical path: the controller already has what it needs.
         truth = DiagnosticStatus(name=PLANT_TRUTH_STATUS, hardware_id='crane',
                                  message=self._profile_name,
@@ -504,6 +611,8 @@ class CraneSimNode(Node):
 
     def _level_and_message(self, now: int) -> Tuple[bytes, str]:
         w = self._window
+        if self.second_plant is not None and not self.finished:
+            return ERROR, f'{self.second_plant}; this plant pauses until one remains'
         if not self._started:
             return OK, f'waiting for a controller on {JOINT_STATES_TOPIC} and {EFFORT_COMMAND_TOPIC}'
         if self.diverged is not None:
@@ -559,7 +668,9 @@ class CraneSimNode(Node):
                    ('effort_limit', repr(list(self._opts.effort_limit))),
                    ('disturbed_steps', str(w['disturbed'])),
                    ('command_publishers', ', '.join(self._publisher_names)),
-                   ('controller_conflict', self.conflict or '')]
+                   ('controller_conflict', self.conflict or ''),
+                   ('second_plant', self.second_plant or ''),
+                   ('second_plant_episodes', str(self.second_plant_episodes))]
         status = DiagnosticStatus(level=level, name=DIAGNOSTICS_STATUS, message=message, hardware_id='crane',
                                   values=[KeyValue(key=k, value=v) for k, v in values])
         msg = DiagnosticArray(status=[status])

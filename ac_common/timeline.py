@@ -1,0 +1,193 @@
+"""Whose stamps count: the plant's timeline, and one plant per domain (no ROS import).
+
+Plant info
+    The plant publishes its dt, last stamp t_N, mode and command_timeout once, latched, on
+    /ac/plant_info (`PlantInfo`).  ac_trajectory and ac_controller learn the grid from it.
+
+Timeline rule (`Timeline`, used by ac_trajectory for /clock and by ac_controller for
+/joint_states and /ac/reference)
+    The anchor is the stamp the node last acted on (the tick it answered, the state it
+    answered).  With the plant info known, a stamp t is accepted only when it is on the grid
+    (t = k·dt, 0 ≤ t ≤ t_N) and
+    - lockstep: t = anchor (the plant re-sending the state it waits on) or anchor + dt;
+    - realtime: anchor ≤ t ≤ anchor + command_timeout (the newest such stamp wins).
+    A node with no anchor adopts the first stamp on the grid.  Before the plant info has
+    arrived (a test harness, a replayed bag without it) the grid is unknown and any stamp
+    not before the anchor is accepted.  Refusals are counted by cause: off_grid, past_end,
+    stale (before the anchor), off_timeline (beyond the window).  The largest stamp seen
+    never moves the anchor; only the node's own answers do.
+    Re-anchoring: a stale or off-timeline stamp that arrives again on the same input
+    (lockstep: the same stamp, as the plant re-sends the state it waits on every
+    STALL_REPEAT_SEC; realtime: within the window of the first), with no accepted input in
+    between, becomes the new anchor.  A stray stamp is sent once, so it cannot take the
+    timeline; a node that lost it (a stray reached it first, the plant restarted, it
+    stalled in realtime) finds it again.
+
+A second plant (`second_plant`)
+    A plant publishes exactly one endpoint on each of /clock, /joint_states and
+    /ac/plant_info, so more than one live publisher endpoint on any of them is a second
+    source of states or time: another plant, a bag replayed with its clock, a foreign
+    node.  Node names cannot tell two `/ac_sim` apart; endpoint GIDs can.  The graph shows
+    live endpoints only (a killed process's endpoints go when its DDS lease expires, a
+    cleanly stopped one's at once), so a restarted plant counts as one again once its old
+    endpoints are gone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+OFF_GRID = 'off_grid'
+PAST_END = 'past_end'
+STALE = 'stale'
+OFF_TIMELINE = 'off_timeline'
+SECOND_PLANT = 'second_plant'
+TIMELINE_CAUSES = (OFF_GRID, PAST_END, STALE, OFF_TIMELINE)
+
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'  # what rmw reports before a peer's node info arrives
+
+# (namespace, node name, endpoint gid) of one publisher endpoint
+Endpoint = Tuple[str, str, Sequence[int]]
+
+
+@dataclass(frozen=True)
+class PlantInfo:
+    """What the plant tells its peers once, latched (see `values`)."""
+
+    dt_ns: int
+    final_step: int
+    mode: str
+    command_timeout_ns: int
+    description: Tuple[Tuple[str, str], ...] = ()  # for people: profile, initial state
+
+    @property
+    def final_ns(self) -> int:
+        return self.final_step * self.dt_ns
+
+    @property
+    def window_ns(self) -> int:
+        """How far past the anchor an accepted stamp may be."""
+        return max(self.command_timeout_ns, self.dt_ns) if self.mode == 'realtime' else self.dt_ns
+
+    def values(self) -> List[Tuple[str, str]]:
+        return [('dt_ns', str(self.dt_ns)), ('final_step', str(self.final_step)),
+                ('final_stamp_ns', str(self.final_ns)), ('mode', self.mode),
+                ('command_timeout_ns', str(self.command_timeout_ns))] + list(self.description)
+
+    @classmethod
+    def from_values(cls, pairs: Iterable[Tuple[str, str]]) -> 'PlantInfo':
+        """The info from KeyValue pairs; ValueError naming the key that is missing or wrong."""
+        values = dict(pairs)
+        try:
+            dt_ns, final_step = int(values['dt_ns']), int(values['final_step'])
+            timeout_ns, mode = int(values['command_timeout_ns']), values['mode']
+        except KeyError as exc:
+            raise ValueError(f'plant info lacks {exc.args[0]!r}') from None
+        except ValueError as exc:
+            raise ValueError(f'plant info has a non-integer value: {exc}') from None
+        if dt_ns <= 0 or final_step < 1 or timeout_ns <= 0 or mode not in ('lockstep', 'realtime'):
+            raise ValueError(f'plant info out of range: dt_ns={dt_ns}, final_step={final_step}, '
+                             f'command_timeout_ns={timeout_ns}, mode={mode!r}')
+        known = {'dt_ns', 'final_step', 'final_stamp_ns', 'mode', 'command_timeout_ns'}
+        return cls(dt_ns, final_step, mode, timeout_ns,
+                   tuple((k, v) for k, v in values.items() if k not in known))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What `Timeline.admit` decided about one stamp."""
+
+    accepted: bool
+    cause: str = ''  # one of TIMELINE_CAUSES when refused
+    why: str = ''
+    reanchored: bool = False  # accepted as the new anchor (module docstring)
+
+
+ACCEPTED = Verdict(True)
+
+
+class Timeline:
+    """The stamps one node accepts (module docstring: timeline rule)."""
+
+    def __init__(self) -> None:
+        self.info: Optional[PlantInfo] = None
+        self.anchor: Optional[int] = None
+        self.reanchors = 0
+        self._candidates: Dict[str, int] = {}  # input → the last stale/off-timeline stamp refused on it
+
+    def refusal(self, stamp_ns: int) -> Optional[Tuple[str, str]]:
+        """(cause, reason) when `stamp_ns` is off the timeline, else None; changes nothing."""
+        info = self.info
+        if info is not None:
+            if stamp_ns < 0 or stamp_ns % info.dt_ns:
+                return OFF_GRID, f'stamp {stamp_ns} ns is not on the plant\'s grid k·{info.dt_ns} ns'
+            if stamp_ns > info.final_ns:
+                return PAST_END, f'stamp {stamp_ns} ns is after the run\'s last state ({info.final_ns} ns)'
+        if self.anchor is None:
+            return None
+        if stamp_ns < self.anchor:
+            return STALE, f'stale stamp {stamp_ns} ns, older than the last answered ({self.anchor} ns)'
+        if info is not None and stamp_ns > self.anchor + info.window_ns:
+            return OFF_TIMELINE, (f'stamp {stamp_ns} ns is off the plant\'s timeline: more than '
+                                  f'{info.window_ns} ns after the last answered ({self.anchor} ns)')
+        return None
+
+    def admit(self, stamp_ns: int, source: str) -> Verdict:
+        """Whether an input stamped `stamp_ns` on input `source` may be used."""
+        found = self.refusal(stamp_ns)
+        if found is None:
+            self._candidates.clear()  # an input on the timeline: pending re-anchors lapse
+            return ACCEPTED
+        cause, why = found
+        if cause not in (STALE, OFF_TIMELINE):
+            return Verdict(False, cause, why)
+        if self._confirms(self._candidates.get(source), stamp_ns):
+            self.anchor = stamp_ns
+            self.reanchors += 1
+            self._candidates.clear()
+            return Verdict(True, reanchored=True)
+        self._candidates[source] = stamp_ns
+        return Verdict(False, cause, why)
+
+    def _confirms(self, candidate: Optional[int], stamp_ns: int) -> bool:
+        if candidate is None:
+            return False
+        ahead = self.info.window_ns if self.info is not None else 0
+        return candidate <= stamp_ns <= candidate + ahead
+
+    def advance(self, stamp_ns: int) -> None:
+        """The node acted on `stamp_ns`: it is the anchor now."""
+        self.anchor = stamp_ns
+
+    def reset(self) -> None:
+        """Forget the anchor (the next stamp on the grid is adopted)."""
+        self.anchor = None
+        self._candidates.clear()
+
+
+def format_gid(gid: Sequence[int]) -> str:
+    """An endpoint GID as ros2cli prints it: dotted hex bytes."""
+    return '.'.join(f'{b:02x}' for b in gid)
+
+
+def _node(namespace: str, name: str) -> str:
+    if name == UNKNOWN_NODE_NAME:
+        return '(a node not yet known)'
+    return namespace.rstrip('/') + '/' + name
+
+
+def second_plant(endpoints: Mapping[str, Sequence[Endpoint]]) -> Optional[str]:
+    """Why there is more than one source of plant topics, naming nodes and GIDs; else None.
+
+    `endpoints` maps each plant topic to its live publisher endpoints.
+    """
+    crowded = []
+    for topic, found in endpoints.items():
+        if len(found) > 1:
+            who = ', '.join(f'{_node(ns, name)} (gid {format_gid(gid)})'
+                            for ns, name, gid in sorted(found, key=lambda e: list(e[2])))
+            crowded.append(f'{len(found)} publishers on {topic}: {who}')
+    if not crowded:
+        return None
+    return 'a second plant: ' + '; '.join(crowded)

@@ -1,0 +1,138 @@
+"""The timeline rule and the second-plant rule of `ac_common.timeline` (no ROS).
+
+Expected values follow from the protocol: stamps are k·dt; lockstep answers the pending
+stamp or its successor; realtime the newest within command_timeout; a plant publishes one
+endpoint per plant topic.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ac_common.timeline import (OFF_GRID, OFF_TIMELINE, PAST_END, STALE, PlantInfo, Timeline, format_gid,
+                                second_plant)
+
+DT = 1_000_000
+LOCKSTEP = PlantInfo(dt_ns=DT, final_step=1000, mode='lockstep', command_timeout_ns=50 * DT)
+REALTIME = PlantInfo(dt_ns=DT, final_step=1000, mode='realtime', command_timeout_ns=50 * DT)
+
+
+def timeline(info=LOCKSTEP, anchor=None) -> Timeline:
+    t = Timeline()
+    t.info = info
+    if anchor is not None:
+        t.advance(anchor)
+    return t
+
+
+def test_a_fresh_node_adopts_the_first_stamp_on_the_grid():
+    t = timeline()
+    assert not t.admit(DT // 2, 'state').accepted  # off the grid: never adopted
+    assert t.admit(300 * DT, 'state').accepted
+
+
+@pytest.mark.parametrize('stamp, cause', [
+    (10 * DT, None),  # the pending stamp again (a re-send)
+    (11 * DT, None),  # its successor
+    (12 * DT, OFF_TIMELINE),
+    (510 * DT, OFF_TIMELINE),  # a stray +0.5 s
+    (9 * DT, STALE),
+    (10 * DT + 1, OFF_GRID),
+    (-DT, OFF_GRID),
+    (1001 * DT, PAST_END),  # after t_N = 1000·dt
+])
+def test_lockstep_accepts_the_pending_stamp_and_its_successor_only(stamp, cause):
+    verdict = timeline(anchor=10 * DT).admit(stamp, 'state')
+    assert verdict.accepted == (cause is None)
+    assert verdict.cause == (cause or '')
+
+
+def test_one_stray_stamp_does_not_move_the_timeline():
+    t = timeline(anchor=10 * DT)
+    assert t.admit(510 * DT, 'clock').cause == OFF_TIMELINE
+    assert t.anchor == 10 * DT
+    assert t.admit(11 * DT, 'clock').accepted  # the real successor still is
+
+
+def test_a_repeated_off_timeline_stamp_becomes_the_anchor():
+    """The plant re-sends the state it waits on; a node that lost the timeline finds it."""
+    t = timeline(anchor=510 * DT)  # e.g. a stray answered first by a fresh node
+    first = t.admit(10 * DT, 'state')
+    assert not first.accepted and first.cause == STALE
+    again = t.admit(10 * DT, 'state')
+    assert again.accepted and again.reanchored and t.anchor == 10 * DT
+    assert t.admit(11 * DT, 'state').accepted and not t.admit(510 * DT, 'state').accepted
+
+
+def test_a_stray_pair_on_two_inputs_does_not_re_anchor():
+    t = timeline(anchor=10 * DT)
+    assert not t.admit(510 * DT, 'state').accepted
+    assert not t.admit(510 * DT, 'reference').accepted  # same stamp, other input: no confirmation
+    assert t.anchor == 10 * DT
+
+
+def test_an_accepted_input_between_two_strays_prevents_re_anchoring():
+    t = timeline(anchor=10 * DT)
+    assert not t.admit(510 * DT, 'state').accepted
+    assert t.admit(11 * DT, 'state').accepted
+    assert not t.admit(510 * DT, 'state').accepted
+    assert t.anchor == 10 * DT
+
+
+def test_realtime_accepts_the_newest_stamp_within_command_timeout():
+    t = timeline(REALTIME, anchor=100 * DT)
+    assert t.admit(100 * DT, 'state').accepted
+    assert t.admit(150 * DT, 'state').accepted  # anchor + command_timeout
+    assert t.admit(151 * DT, 'state').cause == OFF_TIMELINE
+    assert t.admit(99 * DT, 'state').cause == STALE
+
+
+def test_realtime_re_anchors_after_a_stall_from_two_consecutive_states():
+    """A controller that stalled longer than command_timeout follows the plant again."""
+    t = timeline(REALTIME, anchor=100 * DT)
+    assert not t.admit(300 * DT, 'state').accepted
+    verdict = t.admit(301 * DT, 'state')
+    assert verdict.accepted and verdict.reanchored and t.anchor == 301 * DT
+
+
+def test_without_the_plant_info_any_stamp_not_before_the_anchor_is_accepted():
+    t = timeline(info=None, anchor=10 * DT)
+    assert t.admit(10 * DT + 1, 'state').accepted and t.admit(510 * DT, 'state').accepted
+    assert t.admit(9 * DT, 'state').cause == STALE
+
+
+def test_plant_info_round_trip_and_refusals():
+    info = PlantInfo(DT, 60000, 'realtime', 50 * DT, (('uncertainty_profile', 'paper_sec52'),))
+    assert PlantInfo.from_values(info.values()) == info
+    assert info.final_ns == 60 * 10**9 and info.window_ns == 50 * DT
+    assert LOCKSTEP.window_ns == DT
+    with pytest.raises(ValueError, match='dt_ns'):
+        PlantInfo.from_values([(k, v) for k, v in info.values() if k != 'dt_ns'])
+    with pytest.raises(ValueError, match='mode'):
+        PlantInfo.from_values([(k, 'fast' if k == 'mode' else v) for k, v in info.values()])
+
+
+GID_A = [1, 15, 120, 253, 53, 37, 249, 191, 0, 0, 0, 0, 0, 0, 19, 3]
+GID_B = [1, 15, 120, 253, 99, 37, 249, 191, 0, 0, 0, 0, 0, 0, 19, 3]
+
+
+def test_format_gid_is_dotted_hex():
+    assert format_gid(GID_A) == '01.0f.78.fd.35.25.f9.bf.00.00.00.00.00.00.13.03'
+
+
+def test_one_publisher_per_plant_topic_is_one_plant():
+    assert second_plant({'/clock': [('/', 'ac_sim', GID_A)], '/joint_states': [('/', 'ac_sim', GID_A)],
+                         '/ac/plant_info': []}) is None
+
+
+def test_two_plants_of_one_name_are_told_apart_by_gid():
+    why = second_plant({'/clock': [('/', 'ac_sim', GID_A), ('/', 'ac_sim', GID_B)],
+                        '/joint_states': [('/', 'ac_sim', GID_A)]})
+    assert why is not None and '2 publishers on /clock' in why and '/joint_states' not in why
+    assert why.count('/ac_sim') == 2
+    assert format_gid(GID_A) in why and format_gid(GID_B) in why
+
+
+def test_an_endpoint_of_a_node_not_yet_known_still_counts():
+    why = second_plant({'/joint_states': [('/', 'ac_sim', GID_A), ('/', '_NODE_NAME_UNKNOWN_', GID_B)]})
+    assert why is not None and 'not yet known' in why and format_gid(GID_B) in why
