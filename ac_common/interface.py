@@ -35,16 +35,6 @@ PLANT_TRUTH_STATUS = 'ac_sim/ground_truth'
 PLANT_INFO_STATUS = 'ac_sim/plant_info'
 
 
-def stamp_to_ns(stamp) -> int:
-    """builtin_interfaces/Time (or anything with sec, nanosec) → integer nanoseconds, exactly."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def ns_to_stamp(ns: int, stamp) -> None:
-    """Write integer nanoseconds into a builtin_interfaces/Time."""
-    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
-
-
 class JointNameError(ValueError):
     """A message's joint names do not cover exactly the crane's joints."""
 

@@ -19,7 +19,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
 
-from ac_common.interface import ns_to_stamp, stamp_to_ns  # noqa: F401  (re-exported for the nodes)
 from ac_common.parameter_spec import (ParameterSpec, ParameterValueError, check_value, is_ros_parameter,
                                       unknown_names_message)
 from ac_common.params_file import command_line_problem, rcl_message

@@ -23,12 +23,11 @@ from dataclasses import dataclass
 from typing import Optional, Tuple
 
 from ac_controller.performance_bound import PerformanceBound
-from ac_sim.crane_model import (CraneParameters, NANOSECONDS_PER_SECOND, NOMINAL_PARAMETERS, bias_forces, mass_matrix,
-                                stamp_seconds)
-from ac_trajectory.cycloid import ReferenceSample
+from ac_common.crane_model import CraneParameters, NOMINAL_PARAMETERS, bias_forces, mass_matrix
+from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
+from ac_common.types import ReferenceSample
+from ac_common.types import Vector2, Vector3
 
-Vector2 = Tuple[float, float]
-Vector3 = Tuple[float, float, float]
 
 # |e/ϑ| is clamped to this below 1 so artanh stays finite when a disturbance pushes the
 # error onto the bound (the law then reports inside_bound = False).

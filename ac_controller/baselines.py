@@ -44,12 +44,14 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
-from ac_controller.adcbc import (ConstraintBasedLaw, ControlOutput, ControllerGains, LawBase, Transformed,
-                                 Vector2, Vector3)
+from ac_controller.adcbc import (ConstraintBasedLaw, ControlOutput, ControllerGains, LawBase,
+                                 Transformed)
+from ac_common.types import Vector2, Vector3
 from ac_controller.performance_bound import PerformanceBound
-from ac_sim.crane_model import (CraneParameters, Matrix2, NOMINAL_PARAMETERS, bias_forces, gravity_vector,
-                                mass_matrix)
-from ac_trajectory.cycloid import ReferenceSample
+from ac_common.crane_model import (CraneParameters, NOMINAL_PARAMETERS, bias_forces,
+                                   gravity_vector, mass_matrix)
+from ac_common.types import Matrix2
+from ac_common.types import ReferenceSample
 
 Vector4 = Tuple[float, float, float, float]
 

@@ -50,15 +50,16 @@ from ac_common.interface import (CLOCK_TOPIC, CONTROLLER_STATE_STATUS, CONTROLLE
                                  EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC, PLANT_INFO_STATUS,
                                  PLANT_INFO_TOPIC, REFERENCE_TOPIC, JointNameError, joint_indices, pick)
 from ac_common.parameter_spec import ParameterValueError, check_value
-from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, PLANT_INFO_QOS, REALTIME_INPUT_QOS,
-                           REALTIME_STREAM_DEPTH, STREAM_QOS_OVERRIDES, StartupError, declare_parameters, fresh,
-                           ns_to_stamp, parameter_changes, run_node, stamp_to_ns)
+from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, PLANT_INFO_QOS,
+                           REALTIME_INPUT_QOS, REALTIME_STREAM_DEPTH, STREAM_QOS_OVERRIDES,
+                           StartupError, declare_parameters, fresh, parameter_changes, run_node)
+from ac_common.stamps import ns_to_stamp, stamp_to_ns
 from ac_common.timeline import SECOND_PLANT, TIMELINE_CAUSES, PlantInfo, Timeline, second_plant
 from ac_controller.adcbc import AdaptiveController, ControlOutput
 from ac_controller.parameters import CONTROLLER_SPECS, RUNTIME_TUNABLE, build_law
 from ac_controller.state_fields import state_values
-from ac_sim.crane_model import NANOSECONDS_PER_SECOND
-from ac_trajectory.cycloid import ReferenceSample
+from ac_common.stamps import NANOSECONDS_PER_SECOND
+from ac_common.types import ReferenceSample
 
 NODE_NAME = 'ac_controller'
 SPECS_BY_NAME = {s.name: s for s in CONTROLLER_SPECS}

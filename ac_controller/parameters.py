@@ -15,7 +15,7 @@ from ac_controller.baselines import (START_CONFIGURATION_DEG, AcbcLaw, CbcLaw, L
                                      PdGravityLaw, SlidingModeLaw, SmcGains)
 from ac_controller.performance_bound import PerformanceBound
 from ac_controller.safety import GuardedLaw, SafetyLimits
-from ac_sim.parameters import crane_parameter_specs, crane_parameters
+from ac_common.crane_specs import crane_parameter_specs, crane_parameters
 
 CONTROLLER_TYPES = ('adcbc', 'acbc', 'cbc', 'lqr', 'smc', 'pd_gravity')
 

@@ -26,8 +26,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from ac_controller.adcbc import ControlOutput, Vector2, Vector3
-from ac_trajectory.cycloid import ReferenceSample
+from ac_controller.adcbc import ControlOutput
+from ac_common.types import Vector2, Vector3
+from ac_common.types import ReferenceSample
 
 
 @dataclass(frozen=True)

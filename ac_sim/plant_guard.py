@@ -49,7 +49,8 @@ from typing import Iterable, List, Optional, Sequence, Tuple
 
 from ac_common.interface import JointNameError, joint_indices, pick
 from ac_common.timeline import UNKNOWN_NODE_NAME  # noqa: F401  (re-exported for ac_sim.sim_node)
-from ac_sim.crane_model import CraneParameters, Vector2, gravity_vector
+from ac_common.crane_model import CraneParameters, gravity_vector
+from ac_common.types import Vector2
 
 # Rejection categories, each counted on /diagnostics.
 REJECT_NON_FINITE = 'non_finite'

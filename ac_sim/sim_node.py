@@ -80,12 +80,13 @@ from ac_common.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, EFFORT_COMMAND_
                                  JOINT_STATES_TOPIC, PLANT_INFO_STATUS, PLANT_INFO_TOPIC, PLANT_TRUTH_STATUS,
                                  PLANT_TRUTH_TOPIC)
 from ac_common.parameter_spec import ParameterValueError
-from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, PLANT_INFO_QOS, REALTIME_STREAM_DEPTH,
-                           STREAM_QOS_OVERRIDES, StartupError, declare_parameters, fresh, ns_to_stamp, run_node,
-                           stamp_to_ns)
+from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, PLANT_INFO_QOS,
+                           REALTIME_STREAM_DEPTH, STREAM_QOS_OVERRIDES, StartupError,
+                           declare_parameters, fresh, run_node)
+from ac_common.stamps import ns_to_stamp, stamp_to_ns
 from ac_common.timeline import PlantInfo, second_plant
-from ac_sim.closed_loop import step_count
-from ac_sim.crane_model import Vector2
+from ac_common.stamps import step_count
+from ac_common.types import Vector2
 from ac_sim.parameters import SIM_SPECS, build_options, build_plant
 from ac_sim.plant_guard import (REJECT_ANSWERED, REJECT_CATEGORIES, REJECT_CONFLICT, REJECT_OTHER_STATE,
                                 REJECT_SECOND_PLANT, UNKNOWN_NODE_NAME, CommandError, add, controller_conflict,

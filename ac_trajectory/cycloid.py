@@ -10,16 +10,9 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
+from ac_common.types import ReferenceSample
+
 TWO_PI = 2.0 * math.pi
-
-
-@dataclass(frozen=True)
-class ReferenceSample:
-    """P, Ṗ, P̈ for both joints at one time [rad, rad/s, rad/s²]."""
-
-    position: Tuple[float, float]
-    velocity: Tuple[float, float]
-    acceleration: Tuple[float, float]
 
 
 @dataclass(frozen=True)

@@ -33,11 +33,12 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ac_common.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC, PLANT_INFO_STATUS,
                                  PLANT_INFO_TOPIC, REFERENCE_TOPIC)
 from ac_common.parameter_spec import ParameterValueError
-from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, PLANT_INFO_QOS, REALTIME_INPUT_QOS,
-                           REALTIME_STREAM_DEPTH, STREAM_QOS_OVERRIDES, StartupError, declare_parameters, fresh,
-                           ns_to_stamp, run_node, stamp_to_ns)
+from ac_common.ros import (DIAGNOSTICS_QOS, LOOP_INPUT_QOS, LOOP_QOS, PLANT_INFO_QOS,
+                           REALTIME_INPUT_QOS, REALTIME_STREAM_DEPTH, STREAM_QOS_OVERRIDES,
+                           StartupError, declare_parameters, fresh, run_node)
+from ac_common.stamps import ns_to_stamp, stamp_to_ns
 from ac_common.timeline import SECOND_PLANT, TIMELINE_CAUSES, PlantInfo, Timeline, second_plant
-from ac_sim.crane_model import stamp_seconds
+from ac_common.stamps import stamp_seconds
 from ac_trajectory.parameters import TRAJECTORY_SPECS, build_trajectory
 
 NODE_NAME = 'ac_trajectory'

@@ -57,7 +57,8 @@ def main() -> None:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
-    from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, make_executor, stamp_to_ns
+    from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, make_executor
+    from ac_common.stamps import stamp_to_ns
 
     env = graph_environment()
     procs = {n: subprocess.Popen(node_command(n, overrides=OVERRIDES.get(n)), env=env, stdout=subprocess.DEVNULL,

@@ -16,7 +16,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ac_common.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES,
                                  JOINT_STATES_TOPIC, PLANT_INFO_STATUS, PLANT_INFO_TOPIC, REFERENCE_TOPIC)
-from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, PLANT_INFO_QOS, ns_to_stamp, stamp_to_ns
+from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, PLANT_INFO_QOS
+from ac_common.stamps import ns_to_stamp, stamp_to_ns
 from ac_common.timeline import PlantInfo
 from ac_trajectory.cycloid import CycloidTrajectory
 

@@ -22,19 +22,22 @@ from typing import Dict, List
 
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
+import rclpy
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
-from ac_common.interface import (CLOCK_TOPIC, CONTROLLER_STATE_TOPIC, DIAGNOSTICS_TOPIC,  # noqa: E402
+from ac_common.interface import (CLOCK_TOPIC, CONTROLLER_STATE_TOPIC, DIAGNOSTICS_TOPIC,
                                  EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC, REFERENCE_TOPIC)
-from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, stamp_to_ns  # noqa: E402
-from ac_sim.crane_model import NOMINAL_PARAMETERS  # noqa: E402
-from ac_sim.plant_guard import safe_effort  # noqa: E402
-from ac_sim.sim_node import DIAGNOSTICS_STATUS  # noqa: E402
+from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
+from ac_common.stamps import stamp_to_ns
+from ac_common.crane_model import NOMINAL_PARAMETERS
+from ac_sim.plant_guard import safe_effort
+from ac_sim.sim_node import DIAGNOSTICS_STATUS
+
+pytestmark = pytest.mark.ros
 
 DAMPING = (6e6, 1.1e5)
 

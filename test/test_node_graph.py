@@ -12,20 +12,23 @@ import pytest
 
 from ac_controller.adcbc import AdcbcLaw
 from ac_controller.state_fields import STATE_KEYS, state_values
-from ac_sim.closed_loop import Scenario, run_closed_loop
+from ac_loop.closed_loop import Scenario, run_closed_loop
 
-rclpy = pytest.importorskip('rclpy')
+import rclpy
 
-from rclpy.parameter import Parameter  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from rclpy.parameter import Parameter
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
 
-from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC,  # noqa: E402
+from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC,
                                  EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC)
-from ac_common.ros import LOOP_QOS, stamp_to_ns  # noqa: E402
-from ac_controller.controller_node import ControllerNode  # noqa: E402
-from ac_sim.sim_node import CraneSimNode  # noqa: E402
-from ac_trajectory.trajectory_node import TrajectoryNode  # noqa: E402
+from ac_common.ros import LOOP_QOS
+from ac_common.stamps import stamp_to_ns
+from ac_controller.controller_node import ControllerNode
+from ac_sim.sim_node import CraneSimNode
+from ac_trajectory.trajectory_node import TrajectoryNode
+
+pytestmark = pytest.mark.ros
 
 
 class Observer:

@@ -21,7 +21,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
-from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, REALTIME_STREAM_DEPTH, stamp_to_ns
+from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, REALTIME_STREAM_DEPTH
+from ac_common.stamps import stamp_to_ns
 from ac_common.timeline import PlantInfo
 from ac_controller.controller_node import ControllerNode
 from ac_trajectory.trajectory_node import TrajectoryNode

@@ -13,19 +13,23 @@ import numpy as np
 import pytest
 
 from ac_controller.adcbc import AdaptiveController, AdcbcLaw
-from ac_sim.closed_loop import Scenario, run_closed_loop
-from ac_sim.crane_model import CranePlant, make_profile, stamp_seconds
+from ac_loop.closed_loop import Scenario, run_closed_loop
+from ac_common.crane_model import CranePlant, make_profile
+from ac_common.stamps import stamp_seconds
 
-rclpy = pytest.importorskip('rclpy')
+import rclpy
 
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
 
-from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC  # noqa: E402
-from ac_common.ros import LOOP_QOS, stamp_to_ns  # noqa: E402
-from ac_controller.controller_node import ControllerNode  # noqa: E402
-from ac_sim.sim_node import CraneSimNode  # noqa: E402
-from ac_trajectory.trajectory_node import TrajectoryNode  # noqa: E402
+from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
+from ac_common.ros import LOOP_QOS
+from ac_common.stamps import stamp_to_ns
+from ac_controller.controller_node import ControllerNode
+from ac_sim.sim_node import CraneSimNode
+from ac_trajectory.trajectory_node import TrajectoryNode
+
+pytestmark = pytest.mark.ros
 
 
 def offline_with_controller_restart(scenario: Scenario, restart_step: int) -> np.ndarray:

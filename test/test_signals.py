@@ -25,13 +25,14 @@ from typing import Dict, List, Optional, Tuple
 import pytest
 import yaml
 
-rclpy = pytest.importorskip('rclpy')
+import rclpy
 
-from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
+from rosgraph_msgs.msg import Clock as ClockMsg
 
-from ac_common.interface import CLOCK_TOPIC  # noqa: E402
-from ac_common.ros import LOOP_QOS, stamp_to_ns  # noqa: E402
-from ac_experiment.graph import RECORDER_MODULE, graph_environment, node_command  # noqa: E402
+from ac_common.interface import CLOCK_TOPIC
+from ac_common.ros import LOOP_QOS
+from ac_common.stamps import stamp_to_ns
+from ac_experiment.graph import RECORDER_MODULE, graph_environment, node_command
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

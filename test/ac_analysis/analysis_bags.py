@@ -24,7 +24,7 @@ from ac_common.interface import (CLOCK_TOPIC, CONTROLLER_STATE_STATUS, CONTROLLE
 from ac_common.parameter_spec import resolve
 from ac_controller.parameters import CONTROLLER_SPECS, build_law
 from ac_controller.state_fields import state_values
-from ac_sim.closed_loop import Scenario, run_closed_loop
+from ac_loop.closed_loop import Scenario, run_closed_loop
 from rosbag2_samples import rosbag2_samples
 
 STEPS = 2000  # 2 s at 1 ms

@@ -26,7 +26,7 @@ from ac_bag.msgdef import message_class, message_definition, type_hash
 from ac_bag.recover import recover
 from ac_bag.resend_filter import ResendFilter, has_leading_stamp
 from ac_common.interface import JOINT_NAMES, JOINT_STATES_TOPIC
-from bag_helpers import REPO, cdr, subprocess_env, wait_until
+from bag_helpers import REPO, cdr, subprocess_env
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 LOOP_OFFER = OfferedQos(reliability='reliable', durability='transient_local')
@@ -165,7 +165,7 @@ def small_filesystem(path, size='2m'):
 
 
 @pytest.mark.ros
-def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path):
+def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path, spin):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.duration import Duration
@@ -189,9 +189,9 @@ def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path):
             s for s in m.status if s.name == DIAGNOSTICS_STATUS), DIAGNOSTICS_QOS)
         publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
 
-        def spin():
+        def step():
             executor.spin_once(timeout_sec=0.01)
-        assert wait_until(lambda: publisher.get_subscription_count() > 0, 20.0, spin)
+        assert spin(step, lambda: publisher.get_subscription_count() > 0, 20.0)
         # 8 kB a message, uncompressed: 2 MB hold about 250 of them.
         published = [0]
 
@@ -200,7 +200,7 @@ def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path):
                 publisher.publish(joint_state(published[0], values=1000))
                 published[0] += 1
             return bool(reports)
-        assert wait_until(publish_until_reported, 60.0, spin), log.read_text()
+        assert spin(step, publish_until_reported, 60.0), log.read_text()
         report = reports[0]
         assert report.level == report.ERROR
         assert str(bag) in report.message and 'No space left on device' in report.message, report.message
@@ -230,7 +230,7 @@ def test_a_lockstep_bag_holds_each_step_once(tmp_path):
     from rclpy.serialization import deserialize_message
 
     from ac_common.interface import CLOCK_TOPIC, EFFORT_COMMAND_TOPIC, PLANT_TRUTH_TOPIC, REFERENCE_TOPIC
-    from ac_common.ros import stamp_to_ns
+    from ac_common.stamps import stamp_to_ns
     from ac_experiment.graph import GraphSpec, run_graph
 
     def stamp_of(topic, msg):

@@ -16,9 +16,10 @@ import pytest
 from ac_controller.adcbc import (AdaptiveController, AdcbcLaw, ControllerGains, Transformed,
                                  constraint_based_effort, diffeomorphism)
 from ac_controller.performance_bound import PerformanceBound
-from ac_sim.crane_model import (NOMINAL_PARAMETERS, CraneParameters, CraneState, bias_forces, acceleration,
+from ac_common.crane_model import (NOMINAL_PARAMETERS, CraneParameters, CraneState, bias_forces, acceleration,
                                 mass_matrix, nominal_profile, paper_sec52_profile, rk4_step)
-from ac_trajectory.cycloid import CycloidTrajectory, ReferenceSample
+from ac_trajectory.cycloid import CycloidTrajectory
+from ac_common.types import ReferenceSample
 from controller_states import random_states
 
 TRAJECTORY = CycloidTrajectory()

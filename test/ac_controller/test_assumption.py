@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ac_controller.assumption import assumption_w
-from ac_sim.crane_model import NOMINAL_PARAMETERS, CraneParameters, mass_matrix
+from ac_common.crane_model import NOMINAL_PARAMETERS, CraneParameters, mass_matrix
 
 
 def masses(params, q2s):

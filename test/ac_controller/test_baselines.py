@@ -25,9 +25,10 @@ from ac_controller.safety import GuardedLaw
 from ac_controller.parameters import CONTROLLER_SPECS, CONTROLLER_TYPES, build_law
 from ac_controller.performance_bound import PerformanceBound
 from ac_controller.state_fields import STATE_KEYS, parse_state_values, state_values
-from ac_sim.closed_loop import Scenario, run_closed_loop
-from ac_sim.crane_model import NOMINAL_PARAMETERS, acceleration, bias_forces, gravity_vector, mass_matrix
-from ac_trajectory.cycloid import CycloidTrajectory, ReferenceSample
+from ac_loop.closed_loop import Scenario, run_closed_loop
+from ac_common.crane_model import NOMINAL_PARAMETERS, acceleration, bias_forces, gravity_vector, mass_matrix
+from ac_trajectory.cycloid import CycloidTrajectory
+from ac_common.types import ReferenceSample
 from controller_states import random_states
 
 TRAJECTORY = CycloidTrajectory()

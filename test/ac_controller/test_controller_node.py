@@ -6,18 +6,21 @@ import math
 
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
+import rclpy
 
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ac_common.interface import (EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,  # noqa: E402
+from ac_common.interface import (EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
                                  REFERENCE_TOPIC)
-from ac_common.ros import LOOP_QOS, StartupError, ns_to_stamp  # noqa: E402
-from ac_controller.adcbc import AdcbcLaw, ControllerGains  # noqa: E402
-from ac_controller.controller_node import ControllerNode  # noqa: E402
-from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
+from ac_common.ros import LOOP_QOS, StartupError
+from ac_common.stamps import ns_to_stamp
+from ac_controller.adcbc import AdcbcLaw, ControllerGains
+from ac_controller.controller_node import ControllerNode
+from ac_trajectory.cycloid import CycloidTrajectory
+
+pytestmark = pytest.mark.ros
 
 Q = (math.radians(10.0), math.radians(118.0))
 DQ = (0.001, -0.002)

@@ -15,9 +15,10 @@ import pytest
 from ac_common.parameter_spec import ParameterValueError, check_value, node_parameters, resolve
 from ac_controller.adcbc import AdcbcLaw
 from ac_controller.parameters import (CONTROLLER_SPECS, RUNTIME_TUNABLE, build_bound, build_gains, build_law)
-from ac_sim.closed_loop import paper_initial_state
-from ac_sim.crane_model import CraneParameters, CraneState, paper_sec52_profile
-from ac_sim.parameters import SIM_SPECS, build_plant, crane_parameters
+from ac_loop.closed_loop import paper_initial_state
+from ac_common.crane_model import CraneParameters, CraneState, paper_sec52_profile
+from ac_sim.parameters import SIM_SPECS, build_plant
+from ac_common.crane_specs import crane_parameters
 from ac_trajectory.cycloid import CycloidTrajectory
 from ac_trajectory.parameters import TRAJECTORY_SPECS, build_trajectory
 

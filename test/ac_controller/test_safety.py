@@ -10,8 +10,8 @@ from ac_controller.adcbc import AdcbcLaw, ControlOutput
 from ac_controller.baselines import PdGravityLaw
 from ac_controller.parameters import CONTROLLER_SPECS, build_law
 from ac_controller.safety import GuardedLaw, SafetyLimits
-from ac_sim.closed_loop import Scenario, paper_initial_state, run_closed_loop
-from ac_sim.crane_model import CraneState
+from ac_loop.closed_loop import Scenario, paper_initial_state, run_closed_loop
+from ac_common.crane_model import CraneState
 from ac_trajectory.cycloid import CycloidTrajectory
 
 ALPHA = (0.1, 0.1, 0.1)

@@ -9,14 +9,17 @@ import pytest
 
 from ac_controller.adcbc import AdcbcLaw
 from ac_experiment.graph import GraphSpec, run_graph
-from ac_sim.closed_loop import Scenario, run_closed_loop
+from ac_loop.closed_loop import Scenario, run_closed_loop
 
-rclpy = pytest.importorskip('rclpy')
+import rclpy
 
-from sensor_msgs.msg import JointState  # noqa: E402
+from sensor_msgs.msg import JointState
 
-from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC  # noqa: E402
-from ac_common.ros import LOOP_QOS, stamp_to_ns  # noqa: E402
+from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
+from ac_common.ros import LOOP_QOS
+from ac_common.stamps import stamp_to_ns
+
+pytestmark = pytest.mark.ros
 
 
 @pytest.mark.parametrize('order', [

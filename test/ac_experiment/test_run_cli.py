@@ -19,6 +19,8 @@ from ac_analysis.run_data import load_run
 from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC, STACK_TOPICS
 from ac_experiment.run_cli import main as ac_run
 
+pytestmark = pytest.mark.ros   # ac_run starts the nodes
+
 DURATION = 1.0
 STATES = int(DURATION * 1000) + 1
 
@@ -77,9 +79,10 @@ def test_independent_readers_accept_the_bag(recorded):
 
 
 def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(recorded, ros_context, executor, spin):
-    rclpy = pytest.importorskip('rclpy')
+    import rclpy
     from sensor_msgs.msg import JointState
-    from ac_common.ros import LOOP_QOS, stamp_to_ns
+    from ac_common.ros import LOOP_QOS
+    from ac_common.stamps import stamp_to_ns
     from ac_controller.controller_node import ControllerNode
 
     controller = ControllerNode(context=ros_context)

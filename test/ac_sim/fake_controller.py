@@ -5,7 +5,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC
-from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, ns_to_stamp, stamp_to_ns
+from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
+from ac_common.stamps import ns_to_stamp, stamp_to_ns
 from ac_sim.sim_node import DIAGNOSTICS_STATUS
 
 

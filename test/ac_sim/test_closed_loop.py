@@ -13,8 +13,9 @@ import pytest
 
 from ac_controller.adcbc import AdcbcLaw, ControllerGains
 from ac_controller.performance_bound import PerformanceBound
-from ac_sim.closed_loop import ClosedLoopResult, Scenario, paper_initial_state, run_closed_loop, step_count
-from ac_sim.crane_model import CraneParameters, CraneState, make_profile, rk4_step
+from ac_loop.closed_loop import ClosedLoopResult, Scenario, paper_initial_state, run_closed_loop
+from ac_common.stamps import step_count
+from ac_common.crane_model import CraneParameters, CraneState, make_profile, rk4_step
 from ac_trajectory.cycloid import CycloidTrajectory
 
 SEC5_BOUND_DEG = ((10.0, 8.0), (2.0, 1.0))  # ϑ0, ϑ∞ (Sec. 5)

@@ -13,10 +13,12 @@ import math
 import numpy as np
 import pytest
 
-from ac_sim.crane_model import (NOMINAL_PARAMETERS, UNCERTAINTY_PROFILES, CranePlant, CraneParameters,
-                                CraneState, acceleration, bias_forces, coriolis_matrix, gravity_vector,
-                                kinetic_energy, make_profile, mass_matrix, nominal_profile,
-                                paper_sec52_profile, potential_energy, rk4_step, solve2, stamp_seconds)
+from ac_common.crane_model import (CraneParameters, CranePlant, CraneState, NOMINAL_PARAMETERS,
+                                   UNCERTAINTY_PROFILES, acceleration, bias_forces,
+                                   coriolis_matrix, gravity_vector, kinetic_energy, make_profile,
+                                   mass_matrix, nominal_profile, paper_sec52_profile,
+                                   potential_energy, rk4_step, solve2)
+from ac_common.stamps import stamp_seconds
 
 # Parameter sets the structural checks run over: Table 1, the Sec. 5.2 true plant at
 # two times, and an arbitrary set (so no Table 1 number cancels by accident).  All have

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from ac_common.parameter_spec import ParameterValueError, resolve
-from ac_sim.crane_model import (NOMINAL_PARAMETERS, CranePlant, CraneState, gravity_vector, kinetic_energy,
+from ac_common.crane_model import (NOMINAL_PARAMETERS, CranePlant, CraneState, gravity_vector, kinetic_energy,
                                 nominal_profile)
 from ac_sim.parameters import SIM_SPECS, build_options
 from ac_sim.plant_guard import (REJECT_ANSWERED, REJECT_FUTURE, REJECT_JOINTS, REJECT_LENGTH, REJECT_NON_FINITE,

@@ -8,14 +8,15 @@ import sys
 
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
+from rclpy.parameter import Parameter
 
-from rclpy.parameter import Parameter  # noqa: E402
+from ac_common.interface import JOINT_NAMES
+from ac_common.ros import LOOP_QOS, StartupError
+from ac_common.stamps import stamp_to_ns
+from ac_sim.sim_node import CraneSimNode
+from fake_controller import FakeController
 
-from ac_common.interface import JOINT_NAMES  # noqa: E402
-from ac_common.ros import LOOP_QOS, StartupError, stamp_to_ns  # noqa: E402
-from ac_sim.sim_node import CraneSimNode  # noqa: E402
-from fake_controller import FakeController  # noqa: E402
+pytestmark = pytest.mark.ros
 
 
 @pytest.mark.parametrize('name, value, rule', [
@@ -79,7 +80,7 @@ def test_ground_truth_is_the_true_plant_at_each_state(ros_context, executor, spi
     """/ac/plant_truth: the Sec. 5.2 true parameters at t_k and the true M(q_k)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from ac_common.interface import PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC
-    from ac_sim.crane_model import mass_matrix, paper_sec52_profile
+    from ac_common.crane_model import mass_matrix, paper_sec52_profile
 
     sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.01)])
     fake = FakeController(ros_context)

@@ -13,16 +13,17 @@ import time
 
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
+from rclpy.parameter import Parameter
 
-from rclpy.parameter import Parameter  # noqa: E402
+from ac_common.interface import JOINT_NAMES
+from ac_common.ros import StartupError
+from ac_common.stamps import stamp_to_ns
+from ac_common.crane_model import CranePlant, CraneState, NOMINAL_PARAMETERS, make_profile
+from ac_sim.plant_guard import Disturbance, add, safe_effort
+from ac_sim.sim_node import CraneSimNode
+from fake_controller import FakeController
 
-from ac_common.interface import JOINT_NAMES  # noqa: E402
-from ac_common.ros import StartupError, stamp_to_ns  # noqa: E402
-from ac_sim.crane_model import CranePlant, CraneState, NOMINAL_PARAMETERS, make_profile  # noqa: E402
-from ac_sim.plant_guard import Disturbance, add, safe_effort  # noqa: E402
-from ac_sim.sim_node import CraneSimNode  # noqa: E402
-from fake_controller import FakeController  # noqa: E402
+pytestmark = pytest.mark.ros
 
 RT_DT = 0.01
 RT_DT_NS = 10_000_000

@@ -23,18 +23,11 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Tuple
 
-Vector2 = Tuple[float, float]
-Matrix2 = Tuple[float, float, float, float]  # row-major (a11, a12, a21, a22)
+from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
+from ac_common.types import Matrix2, Vector2
+
 
 STANDARD_GRAVITY = 9.81  # m/s²; the paper does not state g
-NANOSECONDS_PER_SECOND = 1_000_000_000
-
-
-def stamp_seconds(stamp_ns: int) -> float:
-    """The one conversion from integer stamps to float seconds used everywhere."""
-    return stamp_ns / NANOSECONDS_PER_SECOND
-
-
 @dataclass(frozen=True)
 class CraneParameters:
     """Physical parameters (Table 1 nominal values by default), SI units."""

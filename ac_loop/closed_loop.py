@@ -20,9 +20,11 @@ from typing import List, Optional
 import numpy as np
 
 from ac_controller.adcbc import AdaptiveController, ControlOutput
-from ac_sim.crane_model import (CranePlant, CraneParameters, CraneState, NANOSECONDS_PER_SECOND,
-                                NOMINAL_PARAMETERS, make_profile, stamp_seconds)
+from ac_common.crane_model import (CraneParameters, CranePlant, CraneState, NOMINAL_PARAMETERS,
+                                   make_profile)
+from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
 from ac_trajectory.cycloid import CycloidTrajectory
+from ac_common.stamps import step_count
 
 def paper_initial_state() -> CraneState:
     """Sec. 5.2: q(0) = (10°, 118°), q̇(0) = (0.01, 0.01) °/s."""
@@ -56,10 +58,6 @@ class Scenario:
         self.plant.validate()
         self.trajectory.validate()
         make_profile(self.uncertainty_profile, self.plant)
-
-
-def step_count(duration: float, dt_ns: int) -> int:
-    return int(round(duration * NANOSECONDS_PER_SECOND / dt_ns))
 
 
 @dataclass
