@@ -34,12 +34,28 @@ INFINITE = (9223372036, 854775807)
 
 # rmw_qos_*_policy_t integer values -> the strings rosbag2 writes since metadata version 9.
 _HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
-_RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown',
-                4: 'best_available'}
-_DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown',
-               4: 'best_available'}
-_LIVELINESS = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node', 3: 'manual_by_topic',
-               4: 'unknown', 5: 'best_available'}
+_RELIABILITY = {
+    0: 'system_default',
+    1: 'reliable',
+    2: 'best_effort',
+    3: 'unknown',
+    4: 'best_available',
+}
+_DURABILITY = {
+    0: 'system_default',
+    1: 'transient_local',
+    2: 'volatile',
+    3: 'unknown',
+    4: 'best_available',
+}
+_LIVELINESS = {
+    0: 'system_default',
+    1: 'automatic',
+    2: 'manual_by_node',
+    3: 'manual_by_topic',
+    4: 'unknown',
+    5: 'best_available',
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,12 +74,17 @@ class OfferedQos:
 
     def to_node(self) -> Dict[str, Any]:
         """The mapping rosbag2's `convert<Rosbag2QoS>::encode` builds (same key order)."""
+
         def duration(d):
             return {'sec': int(d[0]), 'nsec': int(d[1])}
+
         return {
-            'history': self.history, 'depth': int(self.depth),
-            'reliability': self.reliability, 'durability': self.durability,
-            'deadline': duration(self.deadline), 'lifespan': duration(self.lifespan),
+            'history': self.history,
+            'depth': int(self.depth),
+            'reliability': self.reliability,
+            'durability': self.durability,
+            'deadline': duration(self.deadline),
+            'lifespan': duration(self.lifespan),
             'liveliness': self.liveliness,
             'liveliness_lease_duration': duration(self.liveliness_lease_duration),
             'avoid_ros_namespace_conventions': bool(self.avoid_ros_namespace_conventions),
@@ -72,19 +93,24 @@ class OfferedQos:
     @classmethod
     def from_node(cls, node: Mapping[str, Any]) -> 'OfferedQos':
         """Parse one profile of any metadata version (integers up to 8, strings from 9)."""
+
         def policy(value, names):
             return names.get(value, 'unknown') if isinstance(value, int) else str(value)
 
         def duration(d):
             return (int(d['sec']), int(d['nsec']))
+
         return cls(
-            history=policy(node['history'], _HISTORY), depth=int(node['depth']),
+            history=policy(node['history'], _HISTORY),
+            depth=int(node['depth']),
             reliability=policy(node['reliability'], _RELIABILITY),
             durability=policy(node['durability'], _DURABILITY),
-            deadline=duration(node['deadline']), lifespan=duration(node['lifespan']),
+            deadline=duration(node['deadline']),
+            lifespan=duration(node['lifespan']),
             liveliness=policy(node['liveliness'], _LIVELINESS),
             liveliness_lease_duration=duration(node['liveliness_lease_duration']),
-            avoid_ros_namespace_conventions=bool(node['avoid_ros_namespace_conventions']))
+            avoid_ros_namespace_conventions=bool(node['avoid_ros_namespace_conventions']),
+        )
 
 
 def qos_to_channel_text(profiles: Sequence[OfferedQos]) -> str:
@@ -113,7 +139,8 @@ class TopicInfo:
     def to_node(self) -> Dict[str, Any]:
         return {
             'topic_metadata': {
-                'name': self.name, 'type': self.type,
+                'name': self.name,
+                'type': self.type,
                 'serialization_format': self.serialization_format,
                 'offered_qos_profiles': [p.to_node() for p in self.offered_qos],
                 'type_description_hash': self.type_hash,
@@ -122,9 +149,14 @@ class TopicInfo:
         }
 
 
-def bag_metadata_node(file_name: str, topics: Sequence[TopicInfo], message_count: int,
-                      start_ns: Optional[int], end_ns: Optional[int],
-                      custom_data: Optional[Mapping[str, str]] = None) -> Dict[str, Any]:
+def bag_metadata_node(
+    file_name: str,
+    topics: Sequence[TopicInfo],
+    message_count: int,
+    start_ns: Optional[int],
+    end_ns: Optional[int],
+    custom_data: Optional[Mapping[str, str]] = None,
+) -> Dict[str, Any]:
     """rosbag2's `BagMetadata` node for a one-file bag, keys in rosbag2's order.
 
     With no message, starting_time is int64 max and duration 0, as rosbag2 writes.
@@ -143,12 +175,14 @@ def bag_metadata_node(file_name: str, topics: Sequence[TopicInfo], message_count
         'compression_format': '',
         'compression_mode': '',
         'relative_file_paths': [file_name],
-        'files': [{
-            'path': file_name,
-            'starting_time': {'nanoseconds_since_epoch': start},
-            'duration': {'nanoseconds': duration},
-            'message_count': int(message_count),
-        }],
+        'files': [
+            {
+                'path': file_name,
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'duration': {'nanoseconds': duration},
+                'message_count': int(message_count),
+            }
+        ],
         'custom_data': dict(custom_data) if custom_data else None,
         'ros_distro': ROS_DISTRO,
     }
@@ -208,7 +242,7 @@ def _lines(value: Any, indent: int) -> List[str]:
     for item in value:
         if _is_collection(item) and item:
             inner = _lines(item, indent + 2)
-            out.append(f'{pad}- {inner[0][indent + 2:]}')
+            out.append(f'{pad}- {inner[0][indent + 2 :]}')
             out.extend(inner[1:])
         elif _is_collection(item):
             out.append(f'{pad}- {"{}" if isinstance(item, dict) else "[]"}')

@@ -35,8 +35,14 @@ import zlib
 from pathlib import Path
 from typing import Deque, Dict, List, Optional, Sequence, Tuple
 
-from .bagmeta import (OfferedQos, TopicInfo, bag_metadata_node, emit, metadata_yaml_text,
-                      qos_to_channel_text)
+from .bagmeta import (
+    OfferedQos,
+    TopicInfo,
+    bag_metadata_node,
+    emit,
+    metadata_yaml_text,
+    qos_to_channel_text,
+)
 
 MAGIC = b'\x89MCAP0\r\n'
 PROFILE = 'ros2'
@@ -47,8 +53,8 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04
 OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS = 0x06, 0x07, 0x08, 0x0B
 OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
 
-_MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, length, channel, sequence, log, publish
-RESERVE_BYTES = 256 * 1024   # room kept for the summary and metadata.yaml on a full disk
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')  # opcode, length, channel, sequence, log, publish
+RESERVE_BYTES = 256 * 1024  # room kept for the summary and metadata.yaml on a full disk
 
 
 def _str(s: str) -> bytes:
@@ -66,14 +72,23 @@ def record(opcode: int, body: bytes) -> bytes:
 
 
 def schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
-    return record(OP_SCHEMA, struct.pack('<H', schema_id) + _str(name) + _str(encoding)
-                  + struct.pack('<I', len(data)) + data)
+    return record(
+        OP_SCHEMA,
+        struct.pack('<H', schema_id)
+        + _str(name)
+        + _str(encoding)
+        + struct.pack('<I', len(data))
+        + data,
+    )
 
 
-def channel_record(channel_id: int, schema_id: int, topic: str, encoding: str,
-                   metadata: Dict[str, str]) -> bytes:
-    return record(OP_CHANNEL, struct.pack('<HH', channel_id, schema_id) + _str(topic)
-                  + _str(encoding) + _map(metadata))
+def channel_record(
+    channel_id: int, schema_id: int, topic: str, encoding: str, metadata: Dict[str, str]
+) -> bytes:
+    return record(
+        OP_CHANNEL,
+        struct.pack('<HH', channel_id, schema_id) + _str(topic) + _str(encoding) + _map(metadata),
+    )
 
 
 def metadata_record(name: str, metadata: Dict[str, str]) -> bytes:
@@ -83,9 +98,11 @@ def metadata_record(name: str, metadata: Dict[str, str]) -> bytes:
 def _compressor(compression: str):
     if compression == 'zstd':
         import zstandard
+
         return 'zstd', zstandard.ZstdCompressor(level=1).compress
     if compression == 'lz4':
         import lz4.frame
+
         return 'lz4', lz4.frame.compress
     if compression == 'none':
         return '', None
@@ -109,11 +126,13 @@ class _Chunk:
         self.end = None
         self.opened = time.monotonic()
 
-    def add(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
-            data: bytes) -> None:
+    def add(
+        self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes
+    ) -> None:
         offset = len(self.data)
-        self.data += _MESSAGE_HEAD.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence,
-                                        log_time, publish_time)
+        self.data += _MESSAGE_HEAD.pack(
+            OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time
+        )
         self.data += data
         self.index.setdefault(channel_id, []).append((log_time, offset))
         if self.start is None or log_time < self.start:
@@ -130,11 +149,20 @@ class BagWriter:
     yourself; `close()` finishes the file and writes metadata.yaml.
     """
 
-    def __init__(self, bag_dir, compression: str = 'zstd', chunk_size: int = 1 << 20,
-                 max_chunk_age: float = 0.15, file_name: Optional[str] = None,
-                 output_path: Optional[Path] = None) -> None:
-        """`file_name` defaults to rosbag2's `<dir name>_0.mcap`; `output_path` (used by
-        recovery) writes the bytes elsewhere while metadata names `file_name`."""
+    def __init__(
+        self,
+        bag_dir,
+        compression: str = 'zstd',
+        chunk_size: int = 1 << 20,
+        max_chunk_age: float = 0.15,
+        file_name: Optional[str] = None,
+        output_path: Optional[Path] = None,
+    ) -> None:
+        """Open a bag in `bag_dir`.
+
+        `file_name` defaults to rosbag2's `<dir name>_0.mcap`; `output_path` (used by
+        recovery) writes the bytes elsewhere while metadata names `file_name`.
+        """
         self.bag_dir = Path(bag_dir)
         if output_path is None and self.bag_dir.exists() and any(self.bag_dir.iterdir()):
             # rosbag2 refuses an existing output directory too.
@@ -147,11 +175,11 @@ class BagWriter:
         self.max_chunk_age = float(max_chunk_age)
 
         self._queue: Deque[tuple] = collections.deque()
-        self._file_lock = threading.Lock()    # file, schemas, channels, summary state
-        self._drain_lock = threading.Lock()   # one drainer at a time
+        self._file_lock = threading.Lock()  # file, schemas, channels, summary state
+        self._drain_lock = threading.Lock()  # one drainer at a time
         self._topics: Dict[str, _Topic] = {}
         self._by_channel: Dict[int, _Topic] = {}
-        self._schemas: Dict[str, Tuple[int, bytes]] = {}   # type -> (id, record)
+        self._schemas: Dict[str, Tuple[int, bytes]] = {}  # type -> (id, record)
         self._channel_records: List[bytes] = []
         self._chunk_indexes: List[bytes] = []
         self._metadata_indexes: List[bytes] = []
@@ -162,14 +190,14 @@ class BagWriter:
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._closed = False
-        self.error: Optional[str] = None   # why recording stopped (a failed write), or None
-        self._dropped_on_write = 0   # messages refused by write() (receive thread)
-        self._dropped_on_drain = 0   # queued or chunked when recording stopped (drainer)
-        self.complete = False              # close() wrote the summary, footer and metadata.yaml
+        self.error: Optional[str] = None  # why recording stopped (a failed write), or None
+        self._dropped_on_write = 0  # messages refused by write() (receive thread)
+        self._dropped_on_drain = 0  # queued or chunked when recording stopped (drainer)
+        self.complete = False  # close() wrote the summary, footer and metadata.yaml
 
         # Unbuffered: every record reaches the OS whole or is cut off again (`_append`).
         self._file = open(self.path, 'wb', buffering=0)
-        self._good_end = 0   # end of the last record written whole
+        self._good_end = 0  # end of the last record written whole
         self._reserve = self.bag_dir / f'.{self.file_name}.reserve'
         try:
             self._append(MAGIC + record(OP_HEADER, _str(PROFILE) + _str(LIBRARY)), fail=False)
@@ -190,7 +218,7 @@ class BagWriter:
         view = memoryview(data)
         try:
             while view:
-                view = view[self._file.write(view):]
+                view = view[self._file.write(view) :]
         except OSError as exc:
             self._cut_back()
             if not fail:
@@ -205,14 +233,16 @@ class BagWriter:
             os.ftruncate(self._file.fileno(), self._good_end)
             self._file.seek(self._good_end)
         except OSError:
-            pass   # the file keeps a cut-off record; `ac_record --recover` stops before it
+            pass  # the file keeps a cut-off record; `ac_record --recover` stops before it
 
     def _fail(self, exc: OSError) -> None:
         if self.error is None:
             cause = exc.strerror or str(exc)
             code = errno.errorcode.get(exc.errno, '') if exc.errno else ''
-            self.error = (f'cannot write {self.path}: {cause}{f" ({code})" if code else ""}; '
-                          f'recording stopped after {self.message_count} messages')
+            self.error = (
+                f'cannot write {self.path}: {cause}{f" ({code})" if code else ""}; '
+                f'recording stopped after {self.message_count} messages'
+            )
         self._release_reserve()
 
     def _write_reserve(self) -> None:
@@ -220,7 +250,7 @@ class BagWriter:
             with open(self._reserve, 'wb') as f:
                 f.write(bytes(RESERVE_BYTES))
         except OSError:
-            self._release_reserve()   # no room for it: the bag is written without one
+            self._release_reserve()  # no room for it: the bag is written without one
 
     def _release_reserve(self) -> None:
         try:
@@ -230,8 +260,15 @@ class BagWriter:
 
     # -- set-up -------------------------------------------------------------------------
 
-    def add_topic(self, topic: str, type_name: str, definition: str, type_hash: str,
-                  offered_qos: Sequence[OfferedQos], encoding: str = 'ros2msg') -> int:
+    def add_topic(
+        self,
+        topic: str,
+        type_name: str,
+        definition: str,
+        type_hash: str,
+        offered_qos: Sequence[OfferedQos],
+        encoding: str = 'ros2msg',
+    ) -> int:
         """Register a topic; its Schema and Channel reach the OS at once. Returns channel id."""
         with self._file_lock:
             if topic in self._topics:
@@ -241,17 +278,27 @@ class BagWriter:
             entry = _Topic(info, channel_id)
             self._by_channel[channel_id] = entry
             if self.error is not None:
-                return channel_id   # not recorded: its messages are dropped
+                return channel_id  # not recorded: its messages are dropped
             out = b''
             schema = self._schemas.get(type_name)
             if schema is None:
-                schema = (len(self._schemas) + 1,
-                          schema_record(len(self._schemas) + 1, type_name, encoding,
-                                        definition.encode('utf-8')))
+                schema = (
+                    len(self._schemas) + 1,
+                    schema_record(
+                        len(self._schemas) + 1, type_name, encoding, definition.encode('utf-8')
+                    ),
+                )
                 out += schema[1]
-            rec = channel_record(channel_id, schema[0], topic, 'cdr', {
-                'offered_qos_profiles': qos_to_channel_text(info.offered_qos),
-                'topic_type_hash': type_hash})
+            rec = channel_record(
+                channel_id,
+                schema[0],
+                topic,
+                'cdr',
+                {
+                    'offered_qos_profiles': qos_to_channel_text(info.offered_qos),
+                    'topic_type_hash': type_hash,
+                },
+            )
             if not self._append(out + rec):
                 return channel_id
             self._schemas[type_name] = schema
@@ -294,7 +341,7 @@ class BagWriter:
                     break
                 channel_id, log_time, publish_time, data = queue.popleft()
                 if channel_id not in self._counts:
-                    self._dropped_on_drain += 1   # a topic added after recording stopped
+                    self._dropped_on_drain += 1  # a topic added after recording stopped
                     continue
                 entry = self._by_channel[channel_id]
                 chunk.add(channel_id, entry.sequence, log_time, publish_time, data)
@@ -324,14 +371,21 @@ class BagWriter:
         chunk, self._chunk = self._chunk, _Chunk()
         raw = bytes(chunk.data)
         compressed = self._compress(raw) if self._compress else raw
-        body = (struct.pack('<QQQI', chunk.start, chunk.end, len(raw), zlib.crc32(raw))
-                + _str(self.compression) + struct.pack('<Q', len(compressed)))
+        body = (
+            struct.pack('<QQQI', chunk.start, chunk.end, len(raw), zlib.crc32(raw))
+            + _str(self.compression)
+            + struct.pack('<Q', len(compressed))
+        )
         chunk_head = struct.pack('<BQ', OP_CHUNK, len(body) + len(compressed)) + body
         indexes = []
         for channel_id, entries in chunk.index.items():
             packed = b''.join(struct.pack('<QQ', t, o) for t, o in entries)
-            indexes.append((channel_id, record(
-                OP_MESSAGE_INDEX, struct.pack('<HI', channel_id, len(packed)) + packed)))
+            indexes.append(
+                (
+                    channel_id,
+                    record(OP_MESSAGE_INDEX, struct.pack('<HI', channel_id, len(packed)) + packed),
+                )
+            )
         with self._file_lock:
             if self.error is not None:
                 self._dropped_on_drain += sum(len(entries) for entries in chunk.index.values())
@@ -348,11 +402,19 @@ class BagWriter:
                 self._dropped_on_drain += sum(len(entries) for entries in chunk.index.values())
                 return
             offsets_map = b''.join(struct.pack('<HQ', c, o) for c, o in offsets.items())
-            self._chunk_indexes.append(record(OP_CHUNK_INDEX, struct.pack(
-                '<QQQQ', chunk.start, chunk.end, chunk_start, index_start - chunk_start)
-                + struct.pack('<I', len(offsets_map)) + offsets_map
-                + struct.pack('<Q', index_length) + _str(self.compression)
-                + struct.pack('<QQ', len(compressed), len(raw))))
+            self._chunk_indexes.append(
+                record(
+                    OP_CHUNK_INDEX,
+                    struct.pack(
+                        '<QQQQ', chunk.start, chunk.end, chunk_start, index_start - chunk_start
+                    )
+                    + struct.pack('<I', len(offsets_map))
+                    + offsets_map
+                    + struct.pack('<Q', index_length)
+                    + _str(self.compression)
+                    + struct.pack('<QQ', len(compressed), len(raw)),
+                )
+            )
             for channel_id, entries in chunk.index.items():
                 self._counts[channel_id] += len(entries)
             self._start = chunk.start if self._start is None else min(self._start, chunk.start)
@@ -378,14 +440,18 @@ class BagWriter:
         return out
 
     def _metadata_node(self) -> dict:
-        return bag_metadata_node(self.file_name, self.topics(), self.message_count,
-                                 self._start, self._end)
+        return bag_metadata_node(
+            self.file_name, self.topics(), self.message_count, self._start, self._end
+        )
 
     def _metadata_record(self) -> bytes:
         """The `rosbag2` metadata record for the end of the file, indexed at that offset."""
         rec = metadata_record('rosbag2', {'serialized_metadata': emit(self._metadata_node())})
-        self._metadata_indexes.append(record(
-            OP_METADATA_INDEX, struct.pack('<QQ', self._good_end, len(rec)) + _str('rosbag2')))
+        self._metadata_indexes.append(
+            record(
+                OP_METADATA_INDEX, struct.pack('<QQ', self._good_end, len(rec)) + _str('rosbag2')
+            )
+        )
         return rec
 
     def close(self) -> None:
@@ -402,7 +468,7 @@ class BagWriter:
         self.drain(force=True)
         with self._file_lock:
             self._closed = True
-            self._release_reserve()   # room for what follows, if the disk is full
+            self._release_reserve()  # room for what follows, if the disk is full
             finished = self._append(self._tail())
             self._file.close()
         if not finished:
@@ -410,8 +476,9 @@ class BagWriter:
         try:
             write_metadata_yaml(self.bag_dir, self._metadata_node())
         except OSError as exc:
-            self.error = (self.error + '; ' if self.error else '') + \
-                f'cannot write {self.bag_dir / "metadata.yaml"}: {exc.strerror or exc}'
+            self.error = (
+                self.error + '; ' if self.error else ''
+            ) + f'cannot write {self.bag_dir / "metadata.yaml"}: {exc.strerror or exc}'
             return
         self.complete = True
 
@@ -433,8 +500,10 @@ class BagWriter:
             if not recs:
                 continue
             group = b''.join(recs)
-            offsets += record(OP_SUMMARY_OFFSET, struct.pack(
-                '<BQQ', opcode, summary_start + len(summary), len(group)))
+            offsets += record(
+                OP_SUMMARY_OFFSET,
+                struct.pack('<BQQ', opcode, summary_start + len(summary), len(group)),
+            )
             summary += group
         summary_offset_start = summary_start + len(summary)
         summary += offsets
@@ -444,10 +513,22 @@ class BagWriter:
 
     def _statistics_record(self) -> bytes:
         counts = b''.join(struct.pack('<HQ', c, n) for c, n in self._counts.items())
-        return record(OP_STATISTICS, struct.pack(
-            '<QHIIIIQQ', self.message_count, len(self._schemas), len(self._topics), 0,
-            len(self._metadata_indexes), len(self._chunk_indexes),
-            self._start or 0, self._end or 0) + struct.pack('<I', len(counts)) + counts)
+        return record(
+            OP_STATISTICS,
+            struct.pack(
+                '<QHIIIIQQ',
+                self.message_count,
+                len(self._schemas),
+                len(self._topics),
+                0,
+                len(self._metadata_indexes),
+                len(self._chunk_indexes),
+                self._start or 0,
+                self._end or 0,
+            )
+            + struct.pack('<I', len(counts))
+            + counts,
+        )
 
 
 def write_metadata_yaml(bag_dir: Path, node: dict) -> None:
@@ -456,6 +537,6 @@ def write_metadata_yaml(bag_dir: Path, node: dict) -> None:
     try:
         tmp.write_text(metadata_yaml_text(node), encoding='utf-8')
     except OSError:
-        tmp.unlink(missing_ok=True)   # no half file left behind on a full disk
+        tmp.unlink(missing_ok=True)  # no half file left behind on a full disk
         raise
     os.replace(tmp, Path(bag_dir) / 'metadata.yaml')

@@ -19,8 +19,16 @@ from pathlib import Path
 from typing import Dict, Iterator, List, Tuple
 
 from .bagmeta import qos_from_text
-from .mcap_writer import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_MESSAGE,
-                          OP_SCHEMA, BagWriter)
+from .mcap_writer import (
+    MAGIC,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_MESSAGE,
+    OP_SCHEMA,
+    BagWriter,
+)
 
 
 class RecoverError(Exception):
@@ -29,9 +37,9 @@ class RecoverError(Exception):
 
 @dataclasses.dataclass
 class RecoveredData:
-    schemas: Dict[int, Tuple[str, str, bytes]]                   # id -> name, encoding, data
-    channels: Dict[int, Tuple[int, str, str, Dict[str, str]]]    # id -> schema, topic, enc, meta
-    messages: List[Tuple[int, int, int, bytes]]                 # channel, log, publish, data
+    schemas: Dict[int, Tuple[str, str, bytes]]  # id -> name, encoding, data
+    channels: Dict[int, Tuple[int, str, str, Dict[str, str]]]  # id -> schema, topic, enc, meta
+    messages: List[Tuple[int, int, int, bytes]]  # channel, log, publish, data
     chunks: int
     stop_reason: str
 
@@ -51,14 +59,14 @@ def _string(buf: bytes, pos: int) -> Tuple[str, int]:
     (n,), pos = _u('<I', buf, pos)
     if pos + n > len(buf):
         raise _Bad('short string')
-    return buf[pos:pos + n].decode('utf-8'), pos + n
+    return buf[pos : pos + n].decode('utf-8'), pos + n
 
 
 def _bytes(buf: bytes, pos: int, fmt: str = '<I') -> Tuple[bytes, int]:
     (n,), pos = _u(fmt, buf, pos)
     if pos + n > len(buf):
         raise _Bad('short bytes')
-    return bytes(buf[pos:pos + n]), pos + n
+    return bytes(buf[pos : pos + n]), pos + n
 
 
 def _string_map(buf: bytes, pos: int) -> Tuple[Dict[str, str], int]:
@@ -83,7 +91,7 @@ def _records(buf: bytes, pos: int) -> Iterator[Tuple[int, bytes, int]]:
         end = pos + 9 + length
         if end > len(buf):
             raise _Bad(f'truncated record (opcode {opcode:#x}) at {pos}')
-        yield opcode, buf[pos + 9:end], end
+        yield opcode, buf[pos + 9 : end], end
         pos = end
 
 
@@ -92,9 +100,11 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
         return data
     if compression == 'zstd':
         import zstandard
+
         return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
     if compression == 'lz4':
         import lz4.frame
+
         return lz4.frame.decompress(data)
     raise _Bad(f'unknown compression {compression!r}')
 
@@ -145,7 +155,7 @@ def scan(path) -> RecoveredData:
             chunk_messages: List = []
             for inner_op, inner_body, _ in _records(raw, 0):
                 take(inner_op, inner_body, chunk_messages)
-            data.messages.extend(chunk_messages)   # only once the whole chunk decoded
+            data.messages.extend(chunk_messages)  # only once the whole chunk decoded
             data.chunks += 1
     except _Bad as exc:
         data.stop_reason = str(exc)
@@ -165,22 +175,26 @@ def recover(bag_dir, compression: str = 'zstd') -> RecoveredData:
     original = candidates[0]
     data = scan(original)
     tmp = original.with_name(original.name + '.recovering')
-    writer = BagWriter(bag_dir, compression=compression, file_name=original.name,
-                       output_path=tmp)
+    writer = BagWriter(bag_dir, compression=compression, file_name=original.name, output_path=tmp)
     channel_map: Dict[int, int] = {}
     for cid, (sid, topic, _enc, meta) in sorted(data.channels.items()):
         if sid not in data.schemas:
-            continue   # a channel whose schema was lost cannot be described in metadata
+            continue  # a channel whose schema was lost cannot be described in metadata
         name, enc, sdata = data.schemas[sid]
         channel_map[cid] = writer.add_topic(
-            topic, name, sdata.decode('utf-8'), meta.get('topic_type_hash', ''),
-            qos_from_text(meta.get('offered_qos_profiles', '')), encoding=enc)
+            topic,
+            name,
+            sdata.decode('utf-8'),
+            meta.get('topic_type_hash', ''),
+            qos_from_text(meta.get('offered_qos_profiles', '')),
+            encoding=enc,
+        )
     for cid, log, pub, payload in data.messages:
         if cid in channel_map:
             writer.write(channel_map[cid], log, pub, payload)
     writer.close()
     if writer.error is not None or not writer.complete:
-        tmp.unlink(missing_ok=True)   # the original stays as it was
+        tmp.unlink(missing_ok=True)  # the original stays as it was
         raise RecoverError(f'the rebuilt bag could not be written: {writer.error}')
     backup = original.with_name(original.name + '.truncated')
     os.replace(original, backup)
@@ -191,5 +205,7 @@ def recover(bag_dir, compression: str = 'zstd') -> RecoveredData:
 def main_recover(bag_dir: str) -> str:
     """`ac_record --recover DIR`: a one-line summary, or raises RecoverError."""
     data = recover(bag_dir)
-    return (f'recovered {len(data.messages)} messages in {data.chunks} chunks on '
-            f'{len(data.channels)} topics ({data.stop_reason})')
+    return (
+        f'recovered {len(data.messages)} messages in {data.chunks} chunks on '
+        f'{len(data.channels)} topics ({data.stop_reason})'
+    )

@@ -41,8 +41,13 @@ import yaml
 from mcap.reader import make_reader
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.signals import SignalHandlerOptions
 
 from ac_common.interface import CLOCK_TOPIC
@@ -53,9 +58,9 @@ from .bagmeta import OfferedQos, qos_from_text
 from .msgdef import message_class
 
 REPLAY_DEPTH = 1000
-ACK_TIMEOUT = 5.0   # s to wait at the end for reliable subscribers to acknowledge
-STOPPED_ACK_TIMEOUT = 0.5   # ... after a signal stopped the replay
-SLEEP_SLICE = 0.1   # s: the longest sleep between two looks at the stop flag
+ACK_TIMEOUT = 5.0  # s to wait at the end for reliable subscribers to acknowledge
+STOPPED_ACK_TIMEOUT = 0.5  # ... after a signal stopped the replay
+SLEEP_SLICE = 0.1  # s: the longest sleep between two looks at the stop flag
 
 
 def bag_files(bag: Path) -> List[Path]:
@@ -74,13 +79,22 @@ def bag_files(bag: Path) -> List[Path]:
 
 def replay_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
     """rosbag2's adapt_offer_to_recorded_offers, with a depth of REPLAY_DEPTH."""
+
     def same(a: OfferedQos, b: OfferedQos) -> bool:
-        return (a.reliability, a.durability, a.deadline, a.liveliness,
-                a.liveliness_lease_duration) == (b.reliability, b.durability, b.deadline,
-                                                 b.liveliness, b.liveliness_lease_duration)
-    profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REPLAY_DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+        return (
+            a.reliability,
+            a.durability,
+            a.deadline,
+            a.liveliness,
+            a.liveliness_lease_duration,
+        ) == (b.reliability, b.durability, b.deadline, b.liveliness, b.liveliness_lease_duration)
+
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=REPLAY_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
     if not offers or not all(same(offers[0], o) for o in offers):
         return profile
     first = offers[0]
@@ -97,6 +111,7 @@ def replay_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
     def duration(d) -> Optional[Duration]:
         ns = d[0] * 1_000_000_000 + d[1]
         return None if ns >= 9223372036854775807 or ns == 0 else Duration(nanoseconds=ns)
+
     for attr in ('deadline', 'lifespan', 'liveliness_lease_duration'):
         value = duration(getattr(first, attr))
         if value is not None:
@@ -127,16 +142,23 @@ class BagSource:
         for path in self.files:
             with open(path, 'rb') as f:
                 for _, channel, message in make_reader(f).iter_messages(
-                        topics=wanted, log_time_order=True):
+                    topics=wanted, log_time_order=True
+                ):
                     yield channel.topic, message.log_time, message.data
 
 
 class Player(Node):
     """Publishes a bag's messages at the recorded pace."""
 
-    def __init__(self, source: BagSource, topics: Optional[Sequence[str]],
-                 remap: Dict[str, str], rate: float, clock_hz: Optional[float],
-                 **node_kwargs) -> None:
+    def __init__(
+        self,
+        source: BagSource,
+        topics: Optional[Sequence[str]],
+        remap: Dict[str, str],
+        rate: float,
+        clock_hz: Optional[float],
+        **node_kwargs,
+    ) -> None:
         super().__init__('ac_replay', **node_kwargs)
         self.source = source
         self.rate = rate
@@ -148,7 +170,8 @@ class Player(Node):
                 continue
             if clock_hz is not None and topic == CLOCK_TOPIC:
                 self.get_logger().warning(
-                    f'not replaying the recorded {CLOCK_TOPIC}: --clock is set')
+                    f'not replaying the recorded {CLOCK_TOPIC}: --clock is set'
+                )
                 continue
             try:
                 msg_type = message_class(type_name)
@@ -156,16 +179,19 @@ class Player(Node):
                 self.get_logger().warning(f'skipping {topic}: {exc}')
                 continue
             self.publishers_by_topic[topic] = self.create_publisher(
-                msg_type, remap.get(topic, topic), replay_qos(offers))
+                msg_type, remap.get(topic, topic), replay_qos(offers)
+            )
         if wanted is not None:
             for topic in sorted(wanted - set(source.topics)):
                 self.get_logger().warning(f'{topic} is not in the bag')
         self.clock_publisher = None
         if clock_hz is not None:
             from rosgraph_msgs.msg import Clock
+
             self._clock_msg = Clock()
             self.clock_publisher = self.create_publisher(
-                Clock, CLOCK_TOPIC, QoSProfile(depth=REPLAY_DEPTH))
+                Clock, CLOCK_TOPIC, QoSProfile(depth=REPLAY_DEPTH)
+            )
 
     def wait_for_subscribers(self, timeout: float) -> bool:
         """Wait (wall time) until every replayed topic has a matched subscriber."""
@@ -173,9 +199,10 @@ class Player(Node):
         while time.monotonic() < deadline and not STOP.requested:
             if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
                 return True
-            time.sleep(0.01)   # polling the DDS match count; discovery runs on DDS threads
-        missing = [t for t, p in self.publishers_by_topic.items()
-                   if p.get_subscription_count() == 0]
+            time.sleep(0.01)  # polling the DDS match count; discovery runs on DDS threads
+        missing = [
+            t for t, p in self.publishers_by_topic.items() if p.get_subscription_count() == 0
+        ]
         self.get_logger().warning(f'no subscriber after {timeout} s on {missing}; playing anyway')
         return False
 
@@ -220,8 +247,11 @@ class Player(Node):
 
     def wait_for_acks(self) -> None:
         """Let reliable subscribers acknowledge what was played (shorter after a signal)."""
-        publishers = [p for p in list(self.publishers_by_topic.values()) + [self.clock_publisher]
-                      if p is not None]
+        publishers = [
+            p
+            for p in list(self.publishers_by_topic.values()) + [self.clock_publisher]
+            if p is not None
+        ]
         wait_for_acks(publishers, STOPPED_ACK_TIMEOUT if STOP.requested else ACK_TIMEOUT)
 
 
@@ -240,15 +270,34 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument('bag', help='bag directory or .mcap file')
     parser.add_argument('-r', '--rate', type=float, default=1.0, help='playback rate factor')
     parser.add_argument('--topics', nargs='+', help='replay only these recorded topics')
-    parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
-                        help='publish recorded topic FROM on TO')
-    parser.add_argument('--clock', nargs='?', type=float, const=100.0, default=None,
-                        metavar='HZ', help='publish /clock from the bag time (default 100 Hz)')
+    parser.add_argument(
+        '--remap',
+        nargs='+',
+        default=[],
+        metavar='FROM:=TO',
+        help='publish recorded topic FROM on TO',
+    )
+    parser.add_argument(
+        '--clock',
+        nargs='?',
+        type=float,
+        const=100.0,
+        default=None,
+        metavar='HZ',
+        help='publish /clock from the bag time (default 100 Hz)',
+    )
     parser.add_argument('-l', '--loop', action='store_true', help='play again at the end')
-    parser.add_argument('--wait-for-subscribers', action='store_true',
-                        help='start once every topic has a subscriber')
-    parser.add_argument('--wait-timeout', type=float, default=10.0,
-                        help='seconds to wait for subscribers (default 10)')
+    parser.add_argument(
+        '--wait-for-subscribers',
+        action='store_true',
+        help='start once every topic has a subscriber',
+    )
+    parser.add_argument(
+        '--wait-timeout',
+        type=float,
+        default=10.0,
+        help='seconds to wait for subscribers (default 10)',
+    )
     args = parser.parse_args(list(argv))
     if not args.rate > 0:
         parser.error('--rate must be > 0')
@@ -285,7 +334,7 @@ def split_ros_args(argv: Sequence[str]) -> Tuple[List[str], List[str]]:
 
 def main(args=None) -> int:
     argv = sys.argv if args is None else list(args)
-    STOP.install()   # a signal only sets the flag; the replay stops between two messages
+    STOP.install()  # a signal only sets the flag; the replay stops between two messages
     own, ros_argv = split_ros_args(argv)
     opts = parse_args(own)
     problem = command_line_problem(ros_argv)

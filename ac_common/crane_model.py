@@ -26,8 +26,9 @@ from typing import Callable, Tuple
 from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
 from ac_common.types import Matrix2, Vector2
 
-
 STANDARD_GRAVITY = 9.81  # m/s²; the paper does not state g
+
+
 @dataclass(frozen=True)
 class CraneParameters:
     """Physical parameters (Table 1 nominal values by default), SI units."""
@@ -41,17 +42,25 @@ class CraneParameters:
 
     def validate(self) -> None:
         """Raise ValueError naming the first parameter that is not a positive finite number."""
-        for name in ('container_mass', 'main_boom_mass', 'aux_boom_mass',
-                     'main_boom_length', 'aux_boom_length', 'gravity'):
+        for name in (
+            'container_mass',
+            'main_boom_mass',
+            'aux_boom_mass',
+            'main_boom_length',
+            'aux_boom_length',
+            'gravity',
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be a positive finite number, got {value!r}')
         # The paper's container term of M11, m((l − L)² + 2L(L − l c2)), keeps M positive
         # definite for l ≤ L only (with l > L, det M < 0 at some q2).
         if self.aux_boom_length > self.main_boom_length:
-            raise ValueError(f'aux_boom_length ({self.aux_boom_length!r} m) must not exceed '
-                             f'main_boom_length ({self.main_boom_length!r} m): the model\'s M is '
-                             f'not positive definite then')
+            raise ValueError(
+                f'aux_boom_length ({self.aux_boom_length!r} m) must not exceed '
+                f'main_boom_length ({self.main_boom_length!r} m): the model\'s M is '
+                f'not positive definite then'
+            )
 
 
 NOMINAL_PARAMETERS = CraneParameters()
@@ -59,11 +68,19 @@ NOMINAL_PARAMETERS = CraneParameters()
 
 def mass_matrix(p: CraneParameters, q2: float) -> Matrix2:
     """M(q) of Appendix A; depends on q2 only."""
-    m, m1, m2, L, l = (p.container_mass, p.main_boom_mass, p.aux_boom_mass,
-                       p.main_boom_length, p.aux_boom_length)
+    m, m1, m2, L, l = (
+        p.container_mass,
+        p.main_boom_mass,
+        p.aux_boom_mass,
+        p.main_boom_length,
+        p.aux_boom_length,
+    )
     c2 = math.cos(q2)
-    m11 = (m * ((l - L) ** 2 + 2.0 * L * (L - l * c2)) + L * L * m1 / 3.0
-           + m2 * (2.0 * l * l + 6.0 * L * (L - l * c2)) / 6.0)
+    m11 = (
+        m * ((l - L) ** 2 + 2.0 * L * (L - l * c2))
+        + L * L * m1 / 3.0
+        + m2 * (2.0 * l * l + 6.0 * L * (L - l * c2)) / 6.0
+    )
     m12 = l * (2.0 * l * (3.0 * m + m2) - 3.0 * L * c2 * (2.0 * m + m2)) / 6.0
     m22 = l * l * (3.0 * m + m2) / 3.0
     return (m11, m12, m12, m22)
@@ -80,18 +97,31 @@ def gravity_vector(p: CraneParameters, q1: float, q2: float) -> Vector2:
     """G(q) of Appendix A; G = ∂V/∂q with V = gLs1(m + m1/2 + m2) − ½gl(2m + m2)sin(q1 + q2)."""
     g = p.gravity
     # s1 s2 − c1 c2 = −cos(q1 + q2)
-    aux = -0.5 * g * p.aux_boom_length * (2.0 * p.container_mass + p.aux_boom_mass) * math.cos(q1 + q2)
-    g1 = g * p.main_boom_length * math.cos(q1) * (
-        p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass) + aux
+    aux = (
+        -0.5
+        * g
+        * p.aux_boom_length
+        * (2.0 * p.container_mass + p.aux_boom_mass)
+        * math.cos(q1 + q2)
+    )
+    g1 = (
+        g
+        * p.main_boom_length
+        * math.cos(q1)
+        * (p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass)
+        + aux
+    )
     return (g1, aux)
 
 
 def potential_energy(p: CraneParameters, q1: float, q2: float) -> float:
     """V(q) whose gradient is G (EQUATIONS.md §1)."""
     g = p.gravity
-    return (g * p.main_boom_length * math.sin(q1) * (
-        p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass)
-        - 0.5 * g * p.aux_boom_length * (2.0 * p.container_mass + p.aux_boom_mass) * math.sin(q1 + q2))
+    return g * p.main_boom_length * math.sin(q1) * (
+        p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass
+    ) - 0.5 * g * p.aux_boom_length * (2.0 * p.container_mass + p.aux_boom_mass) * math.sin(
+        q1 + q2
+    )
 
 
 def kinetic_energy(p: CraneParameters, q2: float, dq1: float, dq2: float) -> float:
@@ -105,8 +135,7 @@ def bias_forces(p: CraneParameters, q1: float, q2: float, dq1: float, dq2: float
     k = p.aux_boom_length * p.main_boom_length * (2.0 * p.container_mass + p.aux_boom_mass)
     ks2 = k * math.sin(q2)
     g1, g2 = gravity_vector(p, q1, q2)
-    return (ks2 * dq2 * dq1 + 0.5 * ks2 * dq2 * dq2 + g1,
-            -0.5 * ks2 * dq1 * dq1 + g2)
+    return (ks2 * dq2 * dq1 + 0.5 * ks2 * dq2 * dq2 + g1, -0.5 * ks2 * dq1 * dq1 + g2)
 
 
 def solve2(a: Matrix2, b1: float, b2: float) -> Vector2:
@@ -116,8 +145,9 @@ def solve2(a: Matrix2, b1: float, b2: float) -> Vector2:
     return ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det)
 
 
-def acceleration(p: CraneParameters, q1: float, q2: float, dq1: float, dq2: float,
-                 u1: float, u2: float) -> Vector2:
+def acceleration(
+    p: CraneParameters, q1: float, q2: float, dq1: float, dq2: float, u1: float, u2: float
+) -> Vector2:
     """q̈ = M⁻¹ (u − C q̇ − G)  (Eq. 1)."""
     h1, h2 = bias_forces(p, q1, q2, dq1, dq2)
     return solve2(mass_matrix(p, q2), u1 - h1, u2 - h2)
@@ -130,8 +160,10 @@ ParameterProfile = Callable[[float], CraneParameters]
 
 def nominal_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> ParameterProfile:
     """The nominal plant: the true parameters are the base parameters at every time."""
+
     def at(_t: float) -> CraneParameters:
         return base
+
     return at
 
 
@@ -154,6 +186,7 @@ def paper_sec52_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> Parameter
             aux_boom_length=base.aux_boom_length * (1.0 + 0.01 * math.sin(t + math.pi / 3.0)),
             gravity=base.gravity,
         )
+
     return at
 
 
@@ -168,12 +201,15 @@ def make_profile(name: str, base: CraneParameters = NOMINAL_PARAMETERS) -> Param
     try:
         factory = UNCERTAINTY_PROFILES[name]
     except KeyError:
-        raise ValueError(f'unknown uncertainty profile {name!r}; '
-                         f'known: {", ".join(sorted(UNCERTAINTY_PROFILES))}') from None
+        raise ValueError(
+            f'unknown uncertainty profile {name!r}; '
+            f'known: {", ".join(sorted(UNCERTAINTY_PROFILES))}'
+        ) from None
     return factory(base)
 
 
 # --- integration ------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class CraneState:
@@ -185,8 +221,9 @@ class CraneState:
     dq2: float
 
 
-def rk4_step(profile: ParameterProfile, t: float, dt: float, state: CraneState,
-             u1: float, u2: float) -> CraneState:
+def rk4_step(
+    profile: ParameterProfile, t: float, dt: float, state: CraneState, u1: float, u2: float
+) -> CraneState:
     """One classical RK4 step with u held over [t, t + dt].
 
     The true parameters are evaluated at each stage's time (t, t + dt/2, t + dt), as the
@@ -207,7 +244,9 @@ def rk4_step(profile: ParameterProfile, t: float, dt: float, state: CraneState,
     c1, c2 = acceleration(ph, q1 + h * k2q1, q2 + h * k2q2, v1 + h * k2v1, v2 + h * k2v2, u1, u2)
     k3q1, k3q2, k3v1, k3v2 = v1 + h * k2v1, v2 + h * k2v2, c1, c2
 
-    d1, d2 = acceleration(p1, q1 + dt * k3q1, q2 + dt * k3q2, v1 + dt * k3v1, v2 + dt * k3v2, u1, u2)
+    d1, d2 = acceleration(
+        p1, q1 + dt * k3q1, q2 + dt * k3q2, v1 + dt * k3v1, v2 + dt * k3v2, u1, u2
+    )
     k4q1, k4q2, k4v1, k4v2 = v1 + dt * k3v1, v2 + dt * k3v2, d1, d2
 
     s = dt / 6.0
@@ -219,9 +258,16 @@ def rk4_step(profile: ParameterProfile, t: float, dt: float, state: CraneState,
     )
 
 
-
-TRUTH_KEYS = ('container_mass', 'main_boom_mass', 'aux_boom_mass', 'main_boom_length',
-              'aux_boom_length', 'M11', 'M12', 'M22')
+TRUTH_KEYS = (
+    'container_mass',
+    'main_boom_mass',
+    'aux_boom_mass',
+    'main_boom_length',
+    'aux_boom_length',
+    'M11',
+    'M12',
+    'M22',
+)
 
 
 def ground_truth(params: CraneParameters, q2: float) -> Tuple[Tuple[str, float], ...]:
@@ -231,8 +277,21 @@ def ground_truth(params: CraneParameters, q2: float) -> Tuple[Tuple[str, float],
     (Eqs. 24–27), which needs the true Θ = M·diag(d).
     """
     m11, m12, _, m22 = mass_matrix(params, q2)
-    return tuple(zip(TRUTH_KEYS, (params.container_mass, params.main_boom_mass, params.aux_boom_mass,
-                                  params.main_boom_length, params.aux_boom_length, m11, m12, m22)))
+    return tuple(
+        zip(
+            TRUTH_KEYS,
+            (
+                params.container_mass,
+                params.main_boom_mass,
+                params.aux_boom_mass,
+                params.main_boom_length,
+                params.aux_boom_length,
+                m11,
+                m12,
+                m22,
+            ),
+        )
+    )
 
 
 class CranePlant:

@@ -12,7 +12,7 @@ import fcntl
 import os
 import tempfile
 from pathlib import Path
-from typing import Dict, IO, Iterable, List
+from typing import IO, Dict, Iterable, List
 
 # 1..100: valid with Fast DDS's default port mapping on Linux (domain 0 is left to users).
 DOMAINS = range(1, 101)
@@ -46,7 +46,9 @@ def claim_domains(count: int, avoid: Iterable[int] = ()) -> List[int]:
         claimed.append(domain)
     if len(claimed) < count:
         release(claimed)
-        raise NoFreeDomain(f'asked for {count} ROS domain ids, found {len(claimed)} free in {LOCK_DIR}')
+        raise NoFreeDomain(
+            f'asked for {count} ROS domain ids, found {len(claimed)} free in {LOCK_DIR}'
+        )
     return claimed
 
 

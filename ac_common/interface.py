@@ -13,7 +13,9 @@ EFFORT_COMMAND_TOPIC = '/ac/effort_command'
 CONTROLLER_STATE_TOPIC = '/ac/controller_state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 PLANT_TRUTH_TOPIC = '/ac/plant_truth'
-PLANT_INFO_TOPIC = '/ac/plant_info'  # latched: dt, last stamp, mode (`ac_common.timeline.PlantInfo`)
+PLANT_INFO_TOPIC = (
+    '/ac/plant_info'  # latched: dt, last stamp, mode (`ac_common.timeline.PlantInfo`)
+)
 
 # Every topic of the stack with its ROS type name, in the order data flows.
 STACK_TOPICS: Dict[str, str] = {
@@ -52,12 +54,14 @@ def joint_indices(names: Sequence[str], expected: Sequence[str] = JOINT_NAMES) -
     missing = [n for n in expected if n not in index]
     unknown = [n for n in names if n not in expected]
     if missing or unknown:
-        raise JointNameError(f'joint names {list(names)!r}: missing {missing!r}, unknown {unknown!r}')
+        raise JointNameError(
+            f'joint names {list(names)!r}: missing {missing!r}, unknown {unknown!r}'
+        )
     return [index[n] for n in expected]
 
 
 def pick(values: Sequence[float], indices: Iterable[int], field: str) -> Tuple[float, ...]:
-    """values reordered by `indices`; ValueError when the array is too short."""
+    """Values reordered by `indices`; ValueError when the array is too short."""
     idx = list(indices)
     if len(values) != len(idx):
         raise ValueError(f'{field} has {len(values)} values for {len(idx)} joints')

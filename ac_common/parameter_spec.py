@@ -7,12 +7,24 @@ a params file into the same objects the node builds.  No ROS import.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
-import dataclasses
 import typing
 from dataclasses import dataclass
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Type, TypeVar
+from typing import (
+    Any,
+    Dict,
+    Iterable,
+    List,
+    Mapping,
+    Optional,
+    Sequence,
+    Tuple,
+    Type,
+    TypeVar,
+    cast,
+)
 
 # Parameters rclpy declares on every node, and the prefix of those it declares for a
 # publisher's QoS overrides; a params file may set them for any node.
@@ -54,14 +66,19 @@ def check_value(spec: ParameterSpec, value: Any) -> Any:
             raise ParameterValueError(f'parameter {name!r} must be a string, got {value!r}')
         if spec.choices and value not in spec.choices:
             raise ParameterValueError(
-                f'parameter {name!r} = {value!r} must be one of: {", ".join(spec.choices)}')
+                f'parameter {name!r} = {value!r} must be one of: {", ".join(spec.choices)}'
+            )
         return value
     if isinstance(default, tuple):
         if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
-            raise ParameterValueError(f'parameter {name!r} must be a list of {len(default)} numbers, got {value!r}')
+            raise ParameterValueError(
+                f'parameter {name!r} must be a list of {len(default)} numbers, got {value!r}'
+            )
         if len(value) != len(default):
             raise ParameterValueError(
-                f'parameter {name!r} needs {len(default)} values, got {len(value)}: {list(value)!r}')
+                f'parameter {name!r} needs {len(default)} values, '
+                f'got {len(value)}: {list(value)!r}'
+            )
         return tuple(_number(name, v, spec, f'[{i}]') for i, v in enumerate(value))
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, int):
@@ -78,7 +95,8 @@ def _number(name: str, value: Any, spec: ParameterSpec, where: str) -> float:
         raise ParameterValueError(f'parameter {name!r}{where} must be finite, got {value!r}')
     if not (spec.low <= value <= spec.high):
         raise ParameterValueError(
-            f'parameter {name!r}{where} = {value!r} must be in [{spec.low}, {spec.high}]')
+            f'parameter {name!r}{where} = {value!r} must be in [{spec.low}, {spec.high}]'
+        )
     return value
 
 
@@ -96,7 +114,7 @@ T = TypeVar('T')
 
 
 def spec_type(spec: ParameterSpec) -> Any:
-    """The Python type of a spec's values: bool, str, int, float or Tuple[float, ...] of its length."""
+    """The Python type of a spec's values: bool, str, int, float or Tuple[float, ...]."""
     default = spec.default
     if isinstance(default, tuple):
         return Tuple[tuple(float for _ in default)]
@@ -117,7 +135,8 @@ def typed(cls: Type[T], values: Mapping[str, Any]) -> T:
     values
         Checked values by name, as `resolve` or a node's declaration returns them.
     """
-    return cls(**{f.name: values[f.name] for f in dataclasses.fields(cls)})  # type: ignore[call-arg]
+    names = [f.name for f in dataclasses.fields(cast(Any, cls))]
+    return cls(**{name: values[name] for name in names})
 
 
 def field_mismatches(cls: type, specs: Iterable[ParameterSpec]) -> List[str]:
@@ -129,16 +148,27 @@ def field_mismatches(cls: type, specs: Iterable[ParameterSpec]) -> List[str]:
     by_name = {s.name: s for s in specs}
     problems = [f'{name!r} is a spec but not a field' for name in by_name if name not in hints]
     problems += [f'{name!r} is a field but not a spec' for name in hints if name not in by_name]
-    problems += [f'{name!r} is typed {hints[name]} but its spec holds {spec_type(spec)}'
-                 for name, spec in by_name.items() if name in hints and hints[name] != spec_type(spec)]
+    problems += [
+        f'{name!r} is typed {hints[name]} but its spec holds {spec_type(spec)}'
+        for name, spec in by_name.items()
+        if name in hints and hints[name] != spec_type(spec)
+    ]
     return problems
 
 
-def unknown_names_message(unknown: Sequence[str], known: Iterable[str], prefix: str = 'unknown parameter') -> str:
-    """"unknown parameter 'kapa' (did you mean 'kappa'?)"; the known names when one has no match."""
+def unknown_names_message(
+    unknown: Sequence[str], known: Iterable[str], prefix: str = 'unknown parameter'
+) -> str:
+    """Name unknown parameters, each with its closest known name, else list the known ones.
+
+    For example: unknown parameter 'kapa' (did you mean 'kappa'?).
+    """
     known = sorted(known)
     closest = {name: difflib.get_close_matches(name, known, n=1) for name in unknown}
-    parts = [f'{name!r} (did you mean {close[0]!r}?)' if close else repr(name) for name, close in closest.items()]
+    parts = [
+        f'{name!r} (did you mean {close[0]!r}?)' if close else repr(name)
+        for name, close in closest.items()
+    ]
     message = f'{prefix}{"s" if len(parts) > 1 else ""} {", ".join(parts)}'
     if not all(closest.values()):
         message += f'; known: {", ".join(known)}'
@@ -161,12 +191,15 @@ def node_parameters(params_file_data: Mapping[str, Any], node_name: str) -> Dict
     for key in ('/**', node_name, '/' + node_name):
         section = params_file_data.get(key) or {}
         if not isinstance(section, dict):
-            raise ParamsFileError(f'section {key!r} must be a mapping with ros__parameters, got '
-                                  f'{_kind(section)}')
+            raise ParamsFileError(
+                f'section {key!r} must be a mapping with ros__parameters, got {_kind(section)}'
+            )
         values = section.get('ros__parameters') or {}
         if not isinstance(values, dict):
-            raise ParamsFileError(f'section {key!r}: ros__parameters must be a mapping of names to values, '
-                                  f'got {_kind(values)}')
+            raise ParamsFileError(
+                f'section {key!r}: ros__parameters must be a mapping of names to values, '
+                f'got {_kind(values)}'
+            )
         out.update(values)
     return out
 
@@ -175,7 +208,10 @@ def spec_table(specs: Sequence[ParameterSpec]) -> str:
     """A markdown table of the specs, for the README."""
     rows = ['| parameter | default | range | description |', '| --- | --- | --- | --- |']
     for s in specs:
-        rng = ', '.join(s.choices) if s.choices else (
-            '' if isinstance(s.default, (str, bool)) else f'[{s.low:g}, {s.high:g}]')
+        rng = (
+            ', '.join(s.choices)
+            if s.choices
+            else ('' if isinstance(s.default, (str, bool)) else f'[{s.low:g}, {s.high:g}]')
+        )
         rows.append(f'| `{s.name}` | `{s.default}` | {rng} | {s.description} |')
     return '\n'.join(rows)

@@ -51,8 +51,10 @@ def _shape_problem(node: Any, where: str) -> Optional[str]:
             if problem is not None:
                 return problem
         else:
-            return (f'entry {inner!r} is {_kind(value)}; expected a node name (or namespace) over '
-                    f'a {PARAMETERS_KEY}: mapping')
+            return (
+                f'entry {inner!r} is {_kind(value)}; expected a node name (or namespace) over '
+                f'a {PARAMETERS_KEY}: mapping'
+            )
     return None
 
 
@@ -84,8 +86,10 @@ def params_file_problem(path: Optional[str]) -> Optional[str]:
     if content is None:
         return None  # an empty file sets nothing; rcl accepts it too
     if not isinstance(content, dict):
-        return (f'params file {path}: the top level is {_kind(content)}, not a mapping of node names '
-                f'to {PARAMETERS_KEY}')
+        return (
+            f'params file {path}: the top level is {_kind(content)}, not a mapping of node names '
+            f'to {PARAMETERS_KEY}'
+        )
     problem = _shape_problem(content, '')
     return None if problem is None else f'params file {path}: {problem}'
 
@@ -108,6 +112,6 @@ def command_line_problem(argv: Sequence[str]) -> Optional[str]:
 
 
 def rcl_message(text: str) -> str:
-    """rcl's error text on one line, without the C source locations it appends."""
+    """Rcl's error text on one line, without the C source locations it appends."""
     text = re.sub(r',? at /[^,]*:\d+', '', ' '.join(str(text).split()))
     return text.replace('failed to initialize rcl: ', '')

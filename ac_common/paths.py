@@ -19,6 +19,7 @@ def share_path(*parts: str) -> Path:
         return local
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
         try:
             return Path(get_package_share_directory(PACKAGE)).joinpath(*parts)
         except PackageNotFoundError:

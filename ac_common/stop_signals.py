@@ -48,8 +48,11 @@ class StopFlag:
         return True
 
     def restore(self) -> None:
-        """Give the handlers back (for in-process use; a node's main keeps them until exit,
-        so that a late second signal cannot kill it while it closes)."""
+        """Give the handlers back, for in-process use.
+
+        A node's main keeps them until exit, so that a late second signal cannot kill it
+        while it closes.
+        """
         for sig, previous in self._previous.items():
             signal.signal(sig, previous)
         self._previous.clear()

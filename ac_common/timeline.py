@@ -71,9 +71,13 @@ class PlantInfo:
         return max(self.command_timeout_ns, self.dt_ns) if self.mode == 'realtime' else self.dt_ns
 
     def values(self) -> List[Tuple[str, str]]:
-        return [('dt_ns', str(self.dt_ns)), ('final_step', str(self.final_step)),
-                ('final_stamp_ns', str(self.final_ns)), ('mode', self.mode),
-                ('command_timeout_ns', str(self.command_timeout_ns))] + list(self.description)
+        return [
+            ('dt_ns', str(self.dt_ns)),
+            ('final_step', str(self.final_step)),
+            ('final_stamp_ns', str(self.final_ns)),
+            ('mode', self.mode),
+            ('command_timeout_ns', str(self.command_timeout_ns)),
+        ] + list(self.description)
 
     @classmethod
     def from_values(cls, pairs: Iterable[Tuple[str, str]]) -> 'PlantInfo':
@@ -87,11 +91,18 @@ class PlantInfo:
         except ValueError as exc:
             raise ValueError(f'plant info has a non-integer value: {exc}') from None
         if dt_ns <= 0 or final_step < 1 or timeout_ns <= 0 or mode not in ('lockstep', 'realtime'):
-            raise ValueError(f'plant info out of range: dt_ns={dt_ns}, final_step={final_step}, '
-                             f'command_timeout_ns={timeout_ns}, mode={mode!r}')
+            raise ValueError(
+                f'plant info out of range: dt_ns={dt_ns}, final_step={final_step}, '
+                f'command_timeout_ns={timeout_ns}, mode={mode!r}'
+            )
         known = {'dt_ns', 'final_step', 'final_stamp_ns', 'mode', 'command_timeout_ns'}
-        return cls(dt_ns, final_step, mode, timeout_ns,
-                   tuple((k, v) for k, v in values.items() if k not in known))
+        return cls(
+            dt_ns,
+            final_step,
+            mode,
+            timeout_ns,
+            tuple((k, v) for k, v in values.items() if k not in known),
+        )
 
 
 @dataclass(frozen=True)
@@ -114,23 +125,36 @@ class Timeline:
         self.info: Optional[PlantInfo] = None
         self.anchor: Optional[int] = None
         self.reanchors = 0
-        self._candidates: Dict[str, int] = {}  # input → the last stale/off-timeline stamp refused on it
+        self._candidates: Dict[
+            str, int
+        ] = {}  # input → the last stale/off-timeline stamp refused on it
 
     def refusal(self, stamp_ns: int) -> Optional[Tuple[str, str]]:
         """(cause, reason) when `stamp_ns` is off the timeline, else None; changes nothing."""
         info = self.info
         if info is not None:
             if stamp_ns < 0 or stamp_ns % info.dt_ns:
-                return OFF_GRID, f'stamp {stamp_ns} ns is not on the plant\'s grid k·{info.dt_ns} ns'
+                return (
+                    OFF_GRID,
+                    f'stamp {stamp_ns} ns is not on the plant\'s grid k·{info.dt_ns} ns',
+                )
             if stamp_ns > info.final_ns:
-                return PAST_END, f'stamp {stamp_ns} ns is after the run\'s last state ({info.final_ns} ns)'
+                return (
+                    PAST_END,
+                    f'stamp {stamp_ns} ns is after the run\'s last state ({info.final_ns} ns)',
+                )
         if self.anchor is None:
             return None
         if stamp_ns < self.anchor:
-            return STALE, f'stale stamp {stamp_ns} ns, older than the last answered ({self.anchor} ns)'
+            return (
+                STALE,
+                f'stale stamp {stamp_ns} ns, older than the last answered ({self.anchor} ns)',
+            )
         if info is not None and stamp_ns > self.anchor + info.window_ns:
-            return OFF_TIMELINE, (f'stamp {stamp_ns} ns is off the plant\'s timeline: more than '
-                                  f'{info.window_ns} ns after the last answered ({self.anchor} ns)')
+            return OFF_TIMELINE, (
+                f'stamp {stamp_ns} ns is off the plant\'s timeline: more than '
+                f'{info.window_ns} ns after the last answered ({self.anchor} ns)'
+            )
         return None
 
     def admit(self, stamp_ns: int, source: str) -> Verdict:
@@ -185,8 +209,10 @@ def second_plant(endpoints: Mapping[str, Sequence[Endpoint]]) -> Optional[str]:
     crowded = []
     for topic, found in endpoints.items():
         if len(found) > 1:
-            who = ', '.join(f'{_node(ns, name)} (gid {format_gid(gid)})'
-                            for ns, name, gid in sorted(found, key=lambda e: list(e[2])))
+            who = ', '.join(
+                f'{_node(ns, name)} (gid {format_gid(gid)})'
+                for ns, name, gid in sorted(found, key=lambda e: list(e[2]))
+            )
             crowded.append(f'{len(found)} publishers on {topic}: {who}')
     if not crowded:
         return None

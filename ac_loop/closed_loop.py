@@ -19,16 +19,23 @@ from typing import List, Optional
 
 import numpy as np
 
+from ac_common.crane_model import (
+    NOMINAL_PARAMETERS,
+    CraneParameters,
+    CranePlant,
+    CraneState,
+    make_profile,
+)
+from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds, step_count
 from ac_controller.adcbc import AdaptiveController, ControlOutput
-from ac_common.crane_model import (CraneParameters, CranePlant, CraneState, NOMINAL_PARAMETERS,
-                                   make_profile)
-from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
 from ac_trajectory.cycloid import CycloidTrajectory
-from ac_common.stamps import step_count
+
 
 def paper_initial_state() -> CraneState:
     """Sec. 5.2: q(0) = (10°, 118°), q̇(0) = (0.01, 0.01) °/s."""
-    return CraneState(math.radians(10.0), math.radians(118.0), math.radians(0.01), math.radians(0.01))
+    return CraneState(
+        math.radians(10.0), math.radians(118.0), math.radians(0.01), math.radians(0.01)
+    )
 
 
 @dataclass(frozen=True)
@@ -82,16 +89,20 @@ class ClosedLoopResult:
         return self.position - self.reference
 
     def max_bound_ratio(self) -> np.ndarray:
-        """max over t of |e_i|/ϑ_i per joint (< 1 means the DDCP held)."""
+        """Max over t of |e_i|/ϑ_i per joint (< 1 means the DDCP held)."""
         return np.max(np.abs(self.error) / self.bound, axis=0)
 
 
-def run_closed_loop(scenario: Scenario, law, keep_outputs: bool = False,
-                    steps: Optional[int] = None) -> ClosedLoopResult:
+def run_closed_loop(
+    scenario: Scenario, law, keep_outputs: bool = False, steps: Optional[int] = None
+) -> ClosedLoopResult:
     """Simulate `scenario` under a control law (`law(t, q, dq, reference, alpha)`)."""
     scenario.validate()
-    plant = CranePlant(make_profile(scenario.uncertainty_profile, scenario.plant),
-                       scenario.dt_ns, scenario.initial_state)
+    plant = CranePlant(
+        make_profile(scenario.uncertainty_profile, scenario.plant),
+        scenario.dt_ns,
+        scenario.initial_state,
+    )
     controller = AdaptiveController(law)
     trajectory = scenario.trajectory
     bound = law.bound
