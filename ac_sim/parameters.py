@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, List, Mapping, Tuple
+from typing import Any, List, Mapping, Tuple, Union
 
-from ac_common.parameter_spec import ParameterSpec, ParameterValueError
+from ac_common.parameter_spec import ParameterSpec, ParameterValueError, typed
 from ac_common.crane_model import (CranePlant, CraneParameters, CraneState, UNCERTAINTY_PROFILES, make_profile, mass_matrix)
 from ac_sim.plant_guard import Disturbance
 from ac_common.crane_specs import crane_parameter_specs, crane_parameters
@@ -52,15 +53,51 @@ SIM_SPECS: List[ParameterSpec] = [
 ] + crane_parameter_specs('nominal plant the uncertainty profile starts from')
 
 
-def build_plant(values: Mapping[str, Any]) -> CranePlant:
+
+
+@dataclass(frozen=True)
+class SimParameters:
+    """The plant node's parameters, one typed field per spec of SIM_SPECS."""
+
+    dt: float
+    duration: float
+    initial_position_deg: Tuple[float, float]
+    initial_velocity_deg_per_s: Tuple[float, float]
+    uncertainty_profile: str
+    mode: str
+    command_timeout: float
+    safe_damping: Tuple[float, float]
+    effort_limit: Tuple[float, float]
+    disturbance_torque: Tuple[float, float]
+    disturbance_start: float
+    disturbance_duration: float
+    container_mass: float
+    main_boom_mass: float
+    aux_boom_mass: float
+    main_boom_length: float
+    aux_boom_length: float
+    gravity: float
+
+
+Values = Union[SimParameters, Mapping[str, Any]]
+
+
+def sim_parameters(values: Values) -> SimParameters:
+    """SimParameters from checked values by name (or the SimParameters themselves)."""
+    return values if isinstance(values, SimParameters) else typed(SimParameters, values)
+
+
+def build_plant(values: Values) -> CranePlant:
     """The CranePlant the parameters describe."""
-    dt_ns = int(round(values['dt'] * 1e9))
+    p = sim_parameters(values)
+    dt_ns = int(round(p.dt * 1e9))
     if dt_ns <= 0:
-        raise ParameterValueError(f"parameter 'dt' = {values['dt']!r} is below 1 ns")
-    q0 = values['initial_position_deg']
-    v0 = values['initial_velocity_deg_per_s']
-    state = CraneState(math.radians(q0[0]), math.radians(q0[1]), math.radians(v0[0]), math.radians(v0[1]))
-    return CranePlant(make_profile(values['uncertainty_profile'], crane_parameters(values)), dt_ns, state)
+        raise ParameterValueError(f"parameter 'dt' = {p.dt!r} is below 1 ns")
+    q0, v0 = p.initial_position_deg, p.initial_velocity_deg_per_s
+    state = CraneState(math.radians(q0[0]), math.radians(q0[1]),
+                       math.radians(v0[0]), math.radians(v0[1]))
+    nominal = crane_parameters(dataclasses.asdict(p))
+    return CranePlant(make_profile(p.uncertainty_profile, nominal), dt_ns, state)
 
 
 @dataclass(frozen=True)
@@ -75,34 +112,40 @@ class PlantOptions:
     nominal: CraneParameters
 
 
-def build_options(values: Mapping[str, Any]) -> PlantOptions:
+def _pair(values: Tuple[float, float]) -> Tuple[float, float]:
+    return (values[0], values[1])  # a tuple even when a caller passed a list
+
+
+def build_options(values: Values) -> PlantOptions:
     """PlantOptions from parameter values; ParameterValueError naming the parameter and rule."""
-    dt = values['dt']
-    dt_ns = int(round(dt * 1e9))
-    timeout = values['command_timeout']
-    if values['mode'] == 'realtime' and timeout < 2.0 * dt:
+    p = sim_parameters(values)
+    dt = p.dt
+    timeout = p.command_timeout
+    realtime = p.mode == 'realtime'
+    if realtime and timeout < 2.0 * dt:
         raise ParameterValueError(
-            f"parameter 'command_timeout' = {timeout!r} s must be at least 2·dt = {2.0 * dt!r} s: a command "
-            f"answering state k arrives after it and is applied over step k")
-    nominal = crane_parameters(values)
+            f"parameter 'command_timeout' = {timeout!r} s must be at least 2·dt = {2.0 * dt!r} s: "
+            f"a command answering state k arrives after it and is applied over step k")
+    nominal = crane_parameters(dataclasses.asdict(p))
     # M11 is smallest at q2 = 0 (its cos q2 terms have negative coefficients); M22 is constant.
     m11, _, _, m22 = mass_matrix(nominal, 0.0)
-    for i, (d, m) in enumerate(zip(values['safe_damping'], (m11, m22))):
-        if values['mode'] == 'realtime' and dt * d / m > 1.0:  # the safe effort acts in realtime only
+    for i, (d, m) in enumerate(zip(p.safe_damping, (m11, m22))):
+        if realtime and dt * d / m > 1.0:  # the safe effort acts in realtime only
             raise ParameterValueError(
                 f"parameter 'safe_damping'[{i}] = {d!r} N·m·s/rad must keep dt·d/M_ii ≤ 1 "
-                f"(here M_ii ≥ {m:.6g} kg·m², so d ≤ {m / dt:.6g}): a stiffer brake is not integrated stably")
-    start_ns = int(round(values['disturbance_start'] * 1e9))
-    duration_ns = int(round(values['disturbance_duration'] * 1e9))
-    if values['disturbance_duration'] > 0.0 and duration_ns < 1:
+                f"(here M_ii ≥ {m:.6g} kg·m², so d ≤ {m / dt:.6g}): a stiffer brake is not "
+                f"integrated stably")
+    start_ns = int(round(p.disturbance_start * 1e9))
+    duration_ns = int(round(p.disturbance_duration * 1e9))
+    if p.disturbance_duration > 0.0 and duration_ns < 1:
         raise ParameterValueError(
-            f"parameter 'disturbance_duration' = {values['disturbance_duration']!r} s is below 1 ns; use 0 to "
-            f"disable the disturbance")
+            f"parameter 'disturbance_duration' = {p.disturbance_duration!r} s is below 1 ns; "
+            f"use 0 to disable the disturbance")
     return PlantOptions(
-        mode=values['mode'],
+        mode=p.mode,
         command_timeout_ns=int(round(timeout * 1e9)),
-        safe_damping=tuple(values['safe_damping']),
-        effort_limit=tuple(values['effort_limit']),
-        disturbance=Disturbance(tuple(values['disturbance_torque']), start_ns, duration_ns),
+        safe_damping=_pair(p.safe_damping),
+        effort_limit=_pair(p.effort_limit),
+        disturbance=Disturbance(_pair(p.disturbance_torque), start_ns, duration_ns),
         nominal=nominal,
     )

@@ -1,44 +1,7 @@
 """What the plant does besides integrating: safe effort, saturation, disturbance, command rules.
 
-No ROS import; `ac_sim.sim_node` only translates messages to and from these functions.
-
-Safe effort (command watchdog, issue #5)
-    u_safe = Gᴺ(q) − D q̇
-Gᴺ is the gravity vector of the NOMINAL model (Appendix A), the only model the plant's
-owner may assume; D = diag(d1, d2) ≥ 0.  With the true plant equal to the nominal one the
-closed loop is M q̈ + C q̇ = −D q̇: every state at rest is an equilibrium, and the kinetic
-energy T = ½ q̇ᵀMq̇ obeys dT/dt = q̇ᵀ(u − G) = −q̇ᵀDq̇ ≤ 0 (q̇ᵀCq̇ = ½q̇ᵀṀq̇ holds for any
-valid factorisation, Appendix A's included, because it depends on C q̇ only).  With model
-error the crane creeps at about q̇ ≈ D⁻¹(Gᴺ − G) (there is no position term: the safe
-effort stops the booms, it does not steer them).
-The default D = (6e6, 1.1e5) N·m·s/rad gives the joint speed a decay time
-τ_i = M_ii/d_i ≈ 0.05 s at the largest nominal inertias of the Sec. 5.2 run
-(M11 ≤ 3.04e5 kg·m², M22 = 5.33e3 kg·m²), so the booms stop within a few tenths of a
-second, and it keeps the creep of Sec. 5.2's model error (|Gᴺ − G| up to about 5e3 / 3e2
-N·m) near 1e-3 / 3e-3 rad/s.  The braking torque at the run's top speed (0.05 rad/s) is
-3e5 / 5.5e3 N·m, inside the default effort limits, and dt·d_i/M_ii = 0.026 / 0.021 at
-dt = 1 ms is far inside RK4's stability region (start-up refuses dt·d_i/M_ii > 1).
-
-Disturbance
-    A rectangular external torque w on [start, start + duration), added to the applied
-    effort inside the integration (M q̈ + C q̇ + G = u + w).  Over step k the plant holds
-    the step's average w·|[t_k, t_k + dt) ∩ [start, start + duration)|/dt, computed in
-    integer nanoseconds, so a duration shorter than dt is an impulse of exactly w·duration
-    and a run is the same function of the parameters every time.
-
-Command stamps
-    lockstep: a command is accepted only for the pending state's stamp.
-    realtime: a command is accepted when its stamp is the stamp of a published state
-    (a multiple of dt, not after the current state), newer than the newest accepted one,
-    and at most `command_timeout` older than the current state.  The accepted command is
-    held (zero-order hold) until a newer one is accepted or `command_timeout` of wall time
-    passes without one; then the safe effort is applied.
-    In both modes a command for a stamp already answered means a second source of
-    commands: it is never applied (a stamp is applied at most once).
-    A command may carry the state it answers (JointState position and velocity, by joint
-    name; ac_controller sends them).  It is then applied only if that is exactly the state
-    this plant published with its stamp: a command computed from another plant's state is
-    refused (`other_state`).  Without them (a hand-written command) the stamp decides.
+No ROS import.  The derivation of the safe effort's default damping, the disturbance's
+per-step average and the stamp rules are in docs/design.md.
 """
 
 from __future__ import annotations

@@ -55,3 +55,20 @@ def test_the_plant_process_does_not_load_the_control_law():
     loaded = out.stdout.strip().splitlines()[-1]
     assert 'ac_sim.sim_node' in loaded
     assert 'ac_controller' not in loaded and 'ac_trajectory' not in loaded and 'ac_loop' not in loaded
+
+
+def test_every_module_is_under_a_contract():
+    """A new module is either a node, the ROS adapter, or held ROS-free by the contract."""
+    import configparser
+    config = configparser.ConfigParser()
+    config.read(REPO / '.importlinter')
+    ros_free = config['importlinter:contract:ros-free-core']['source_modules'].split()
+    nodes = config['importlinter:contract:nodes-on-top']['forbidden_modules'].split()
+    adapters = {'ac_common.ros', 'ac_common.stop_signals'}
+    for package in PACKAGES:
+        for path in (REPO / package).glob('*.py'):
+            module = f'{package}.{path.stem}'
+            if path.stem == '__init__' or module in adapters or module in nodes:
+                continue
+            assert module in ros_free or package in ros_free, f'{module} is in no contract'
+    assert all(m.endswith('_node') for m in nodes)

@@ -204,7 +204,9 @@ def test_two_commands_for_one_stamp_are_never_both_applied(ros_context, executor
 
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_second_controller_is_reported_and_refused_until_it_leaves(ros_context, executor, spin, mode):
-    params = dict(duration=30.0, mode=mode)
+    # Real time: long enough that the run cannot end on the wall clock while the test's
+    # deadlines are spent waiting on a loaded machine.
+    params = dict(duration=300.0, mode=mode)
     if mode == 'realtime':
         params.update(dt=RT_DT, command_timeout=0.05)
     sim, fake = make(ros_context, executor, **params)
