@@ -64,8 +64,10 @@ class PlantStepper:
         diverged = None
         if not finite:
             plant.state, plant.step_index = previous, plant.step_index - 1
-            diverged = (f'the integration diverged at t = {plant.stamp_ns / 1e9:.3f} s '
-                        f'under u = {u!r} N·m; the run is stopped')
+            diverged = (
+                f'the integration diverged at t = {plant.stamp_ns / 1e9:.3f} s '
+                f'under u = {u!r} N·m; the run is stopped'
+            )
         return StepOutcome(u, hit[0] or hit[1], w is not None, diverged)
 
 

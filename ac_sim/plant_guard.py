@@ -10,9 +10,9 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, List, Optional, Sequence, Tuple
 
+from ac_common.crane_model import CraneParameters, gravity_vector
 from ac_common.interface import JointNameError, joint_indices, pick
 from ac_common.timeline import UNKNOWN_NODE_NAME  # noqa: F401  (re-exported for ac_sim.sim_node)
-from ac_common.crane_model import CraneParameters, gravity_vector
 from ac_common.types import Vector2
 
 # Rejection categories, each counted on /diagnostics.
@@ -26,18 +26,28 @@ REJECT_ANSWERED = 'stamp_already_answered'
 REJECT_CONFLICT = 'several_controllers'
 REJECT_OTHER_STATE = 'other_state'
 REJECT_SECOND_PLANT = 'second_plant'
-REJECT_CATEGORIES = (REJECT_NON_FINITE, REJECT_JOINTS, REJECT_LENGTH, REJECT_FUTURE, REJECT_NOT_A_STATE,
-                     REJECT_TOO_OLD, REJECT_ANSWERED, REJECT_CONFLICT, REJECT_OTHER_STATE, REJECT_SECOND_PLANT)
+REJECT_CATEGORIES = (
+    REJECT_NON_FINITE,
+    REJECT_JOINTS,
+    REJECT_LENGTH,
+    REJECT_FUTURE,
+    REJECT_NOT_A_STATE,
+    REJECT_TOO_OLD,
+    REJECT_ANSWERED,
+    REJECT_CONFLICT,
+    REJECT_OTHER_STATE,
+    REJECT_SECOND_PLANT,
+)
 
 
 def safe_effort(nominal: CraneParameters, q: Vector2, dq: Vector2, damping: Vector2) -> Vector2:
-    """u = Gᴺ(q) − D q̇: hold against the nominal gravity, brake the joints (module docstring)."""
+    """U = Gᴺ(q) − D q̇: hold against the nominal gravity, brake the joints (module docstring)."""
     g1, g2 = gravity_vector(nominal, q[0], q[1])
     return (g1 - damping[0] * dq[0], g2 - damping[1] * dq[1])
 
 
 def saturate(u: Vector2, limit: Vector2) -> Tuple[Vector2, Tuple[bool, bool]]:
-    """u clipped to ±limit per joint, and which joints were clipped.
+    """U clipped to ±limit per joint, and which joints were clipped.
 
     An effort inside the limits is returned as the same float, so a run that never
     saturates is bit-identical to one without limits.
@@ -73,7 +83,9 @@ class Disturbance:
         """The torque held over [stamp, stamp + dt): its average there; None when it is zero."""
         if not self.enabled:
             return None
-        overlap = min(stamp_ns + dt_ns, self.start_ns + self.duration_ns) - max(stamp_ns, self.start_ns)
+        overlap = min(stamp_ns + dt_ns, self.start_ns + self.duration_ns) - max(
+            stamp_ns, self.start_ns
+        )
         if overlap <= 0:
             return None
         if overlap == dt_ns:
@@ -87,7 +99,7 @@ class Disturbance:
 
 
 def add(u: Vector2, w: Optional[Vector2]) -> Vector2:
-    """u + w; u itself when there is no disturbance (keeps undisturbed runs bit-identical)."""
+    """U + w; u itself when there is no disturbance (keeps undisturbed runs bit-identical)."""
     if w is None:
         return u
     return (u[0] + w[0], u[1] + w[1])
@@ -98,28 +110,45 @@ def lockstep_stamp_rule(stamp_ns: int, pending_ns: int) -> Optional[Tuple[str, s
     if stamp_ns == pending_ns:
         return None
     if stamp_ns > pending_ns:
-        return REJECT_FUTURE, f'command stamped {stamp_ns} ns answers no published state (waiting for {pending_ns} ns)'
-    return REJECT_ANSWERED, (f'command stamped {stamp_ns} ns answers a state already answered '
-                             f'(waiting for {pending_ns} ns): a second source of commands')
+        return (
+            REJECT_FUTURE,
+            f'command stamped {stamp_ns} ns answers no published state '
+            f'(waiting for {pending_ns} ns)',
+        )
+    return REJECT_ANSWERED, (
+        f'command stamped {stamp_ns} ns answers a state already answered '
+        f'(waiting for {pending_ns} ns): a second source of commands'
+    )
 
 
-def realtime_stamp_rule(stamp_ns: int, current_ns: int, newest_accepted_ns: Optional[int], dt_ns: int,
-                        max_age_ns: int) -> Optional[Tuple[str, str]]:
+def realtime_stamp_rule(
+    stamp_ns: int, current_ns: int, newest_accepted_ns: Optional[int], dt_ns: int, max_age_ns: int
+) -> Optional[Tuple[str, str]]:
     """None when a realtime command stamped `stamp_ns` may be held, else (category, reason).
 
     Accepted: the stamp of a published state (k·dt, not after the current state), newer than
     the newest accepted command, at most `max_age_ns` before the current state.
     """
     if stamp_ns % dt_ns != 0:
-        return REJECT_NOT_A_STATE, f'command stamped {stamp_ns} ns is not the stamp of a state (k·{dt_ns} ns)'
+        return (
+            REJECT_NOT_A_STATE,
+            f'command stamped {stamp_ns} ns is not the stamp of a state (k·{dt_ns} ns)',
+        )
     if stamp_ns > current_ns:
-        return REJECT_FUTURE, f'command stamped {stamp_ns} ns is after the current state ({current_ns} ns)'
+        return (
+            REJECT_FUTURE,
+            f'command stamped {stamp_ns} ns is after the current state ({current_ns} ns)',
+        )
     if newest_accepted_ns is not None and stamp_ns <= newest_accepted_ns:
-        return REJECT_ANSWERED, (f'command stamped {stamp_ns} ns is not newer than the last accepted one '
-                                 f'({newest_accepted_ns} ns): a second source of commands')
+        return REJECT_ANSWERED, (
+            f'command stamped {stamp_ns} ns is not newer than the last accepted one '
+            f'({newest_accepted_ns} ns): a second source of commands'
+        )
     if current_ns - stamp_ns > max_age_ns:
-        return REJECT_TOO_OLD, (f'command stamped {stamp_ns} ns is {(current_ns - stamp_ns) / 1e6:.1f} ms older '
-                                f'than the current state, more than command_timeout')
+        return REJECT_TOO_OLD, (
+            f'command stamped {stamp_ns} ns is {(current_ns - stamp_ns) / 1e6:.1f} ms older '
+            f'than the current state, more than command_timeout'
+        )
     return None
 
 
@@ -131,7 +160,9 @@ def controller_conflict(endpoints: Iterable[Tuple[str, str]]) -> Optional[List[s
     old endpoint in the graph until its DDS lease expires, and ROS node names are unique.
     Endpoints whose node is not yet known (rmw's placeholder name) are left out until it is.
     """
-    names = sorted({(ns.rstrip('/') + '/' + name) for ns, name in endpoints if name != UNKNOWN_NODE_NAME})
+    names = sorted(
+        {(ns.rstrip('/') + '/' + name) for ns, name in endpoints if name != UNKNOWN_NODE_NAME}
+    )
     return names if len(names) > 1 else None
 
 
@@ -167,8 +198,9 @@ def parse_effort(names: Sequence[str], effort: Sequence[float]) -> Vector2:
     return (u1, u2)
 
 
-def parse_answered_state(names: Sequence[str], position: Sequence[float],
-                         velocity: Sequence[float]) -> Optional[Tuple[float, float, float, float]]:
+def parse_answered_state(
+    names: Sequence[str], position: Sequence[float], velocity: Sequence[float]
+) -> Optional[Tuple[float, float, float, float]]:
     """(q1, q2, q̇1, q̇2) a command says it answers, by joint name; None when it carries none.
 
     Called after `parse_effort`, so the names are valid.  CommandError when only one of the

@@ -43,11 +43,17 @@ class Report:
 
 
 def _waiting_message(sup: 'PlantSupervisor', waited_s: float) -> str:
-    extra = (' (different commands were refused for it during a controller conflict; restart the '
-             'controller)' if sup.ambiguous_pending else '')
-    return (f'{sup.mode} loop waiting {waited_s:.1f} s for the command answering '
-            f't = {sup.stamp_ns / 1e9:.3f} s{extra}; publishers on {EFFORT_COMMAND_TOPIC}: '
-            f'{", ".join(sup.publisher_names) or "none"}')
+    extra = (
+        ' (different commands were refused for it during a controller conflict; restart the '
+        'controller)'
+        if sup.ambiguous_pending
+        else ''
+    )
+    return (
+        f'{sup.mode} loop waiting {waited_s:.1f} s for the command answering '
+        f't = {sup.stamp_ns / 1e9:.3f} s{extra}; publishers on {EFFORT_COMMAND_TOPIC}: '
+        f'{", ".join(sup.publisher_names) or "none"}'
+    )
 
 
 def level_and_message(sup: 'PlantSupervisor', now_ns: int) -> Tuple[int, str]:
@@ -91,8 +97,11 @@ def level_and_message(sup: 'PlantSupervisor', now_ns: int) -> Tuple[int, str]:
 def _timing_values(sup: 'PlantSupervisor') -> List[Tuple[str, str]]:
     w = sup.window
     values = []
-    for key, samples in (('command_latency', w.latency), ('period_jitter', w.jitter),
-                         ('step_lateness', w.lateness)):
+    for key, samples in (
+        ('command_latency', w.latency),
+        ('period_jitter', w.jitter),
+        ('step_lateness', w.lateness),
+    ):
         if key != 'command_latency' and not sup.realtime:
             continue
         stats = window_stats(samples)
@@ -117,25 +126,33 @@ def plant_report(sup: 'PlantSupervisor', now_ns: int) -> Report:
     """
     w, c, schedule = sup.window, sup.counters, sup.schedule
     level, message = level_and_message(sup, now_ns)
-    values = [('mode', sup.mode), ('step', str(sup.plant.step_index)),
-              ('sim_time', repr(sup.plant.stamp_ns / 1e9)), ('commands_accepted', str(w.accepted))]
+    values = [
+        ('mode', sup.mode),
+        ('step', str(sup.plant.step_index)),
+        ('sim_time', repr(sup.plant.stamp_ns / 1e9)),
+        ('commands_accepted', str(w.accepted)),
+    ]
     values += _timing_values(sup)
     watchdog = ('engaged' if sup.watchdog_engaged else 'ok') if sup.realtime else 'lockstep'
-    values += [('overruns', str(schedule.overruns)),
-               ('dropped_steps', str(schedule.dropped_steps)),
-               ('commands_rejected', str(w.rejected)),
-               ('commands_rejected_total', str(c.rejected_commands))]
+    values += [
+        ('overruns', str(schedule.overruns)),
+        ('dropped_steps', str(schedule.dropped_steps)),
+        ('commands_rejected', str(w.rejected)),
+        ('commands_rejected_total', str(c.rejected_commands)),
+    ]
     values += [(f'rejected_{k}', str(n)) for k, n in c.rejected_by_reason.items()]
-    values += [('last_rejection', c.last_rejection),
-               ('watchdog', watchdog),
-               ('watchdog_engagements', str(c.watchdog_engagements)),
-               ('safe_effort_steps', str(c.safe_effort_steps)),
-               ('saturated_steps', str(w.saturated)),
-               ('saturated_steps_total', str(c.saturated_steps)),
-               ('effort_limit', repr(list(sup.options.effort_limit))),
-               ('disturbed_steps', str(w.disturbed)),
-               ('command_publishers', ', '.join(sup.publisher_names)),
-               ('controller_conflict', sup.conflict or ''),
-               ('second_plant', sup.second_plant or ''),
-               ('second_plant_episodes', str(c.second_plant_episodes))]
+    values += [
+        ('last_rejection', c.last_rejection),
+        ('watchdog', watchdog),
+        ('watchdog_engagements', str(c.watchdog_engagements)),
+        ('safe_effort_steps', str(c.safe_effort_steps)),
+        ('saturated_steps', str(w.saturated)),
+        ('saturated_steps_total', str(c.saturated_steps)),
+        ('effort_limit', repr(list(sup.options.effort_limit))),
+        ('disturbed_steps', str(w.disturbed)),
+        ('command_publishers', ', '.join(sup.publisher_names)),
+        ('controller_conflict', sup.conflict or ''),
+        ('second_plant', sup.second_plant or ''),
+        ('second_plant_episodes', str(c.second_plant_episodes)),
+    ]
     return Report(sup.plant.stamp_ns, level, message, tuple(values))

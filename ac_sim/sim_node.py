@@ -76,9 +76,13 @@ class _Graph:
         return [(i.node_namespace, i.node_name) for i in infos]
 
     def plant_publishers(self) -> Dict[str, list]:
-        return {topic: [(i.node_namespace, i.node_name, i.endpoint_gid)
-                        for i in self._node.get_publishers_info_by_topic(topic)]
-                for topic in PLANT_TOPICS}
+        return {
+            topic: [
+                (i.node_namespace, i.node_name, i.endpoint_gid)
+                for i in self._node.get_publishers_info_by_topic(topic)
+            ]
+            for topic in PLANT_TOPICS
+        }
 
 
 class CraneSimNode(Node):
@@ -87,7 +91,8 @@ class CraneSimNode(Node):
     def __init__(self, **kwargs):
         kwargs.setdefault('parameter_overrides', [])
         kwargs['parameter_overrides'] = list(kwargs['parameter_overrides']) + [
-            Parameter('use_sim_time', value=True)]
+            Parameter('use_sim_time', value=True)
+        ]
         super().__init__(NODE_NAME, **kwargs)
         params = typed(SimParameters, declare_parameters(self, SIM_SPECS))
         try:
@@ -96,16 +101,26 @@ class CraneSimNode(Node):
             raise StartupError(str(exc)) from None
         final_step = step_count(params.duration, plant.dt_ns)
         if final_step < 1:
-            raise StartupError(f"parameter 'duration' = {params.duration!r} is shorter than one "
-                               f"step (dt = {params.dt!r} s)")
+            raise StartupError(
+                f"parameter 'duration' = {params.duration!r} is shorter than one "
+                f"step (dt = {params.dt!r} s)"
+            )
         self._params = params
         self._create_publishers(options.mode == 'realtime')
         self._publish_info(params, plant.dt_ns, final_step, options.command_timeout_ns)
         self._command_sub = self.create_subscription(
-            JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_INPUT_QOS,
-            event_callbacks=SubscriptionEventCallbacks(matched=lambda _s: self._check_graph()))
-        self.supervisor = PlantSupervisor(PlantStepper(plant, options), final_step,
-                                          _Graph(self, self._command_sub), time.monotonic_ns())
+            JointState,
+            EFFORT_COMMAND_TOPIC,
+            self._on_command,
+            LOOP_INPUT_QOS,
+            event_callbacks=SubscriptionEventCallbacks(matched=lambda _s: self._check_graph()),
+        )
+        self.supervisor = PlantSupervisor(
+            PlantStepper(plant, options),
+            final_step,
+            _Graph(self, self._command_sub),
+            time.monotonic_ns(),
+        )
         # Sim time does not run before the first /clock, so peers are polled on the wall clock.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
@@ -115,7 +130,8 @@ class CraneSimNode(Node):
         self._step_timer = None
         self.get_logger().info(
             f'{options.mode}: waiting for a controller on {JOINT_STATES_TOPIC} and '
-            f'{EFFORT_COMMAND_TOPIC}; then {final_step} steps of {plant.dt_ns} ns')
+            f'{EFFORT_COMMAND_TOPIC}; then {final_step} steps of {plant.dt_ns} ns'
+        )
 
     def _create_publishers(self, realtime: bool) -> None:
         # A peer that matches while the loop waits (a late trajectory node, a restarted
@@ -124,30 +140,49 @@ class CraneSimNode(Node):
         loop_qos = fresh(LOOP_QOS)
         if realtime:  # a shorter history, so that no late or slow observer stalls the plant
             loop_qos.depth = REALTIME_STREAM_DEPTH
-        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, loop_qos,
-                                                event_callbacks=resend)
-        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, fresh(loop_qos),
-                                                event_callbacks=resend)
+        self._clock_pub = self.create_publisher(
+            ClockMsg, CLOCK_TOPIC, loop_qos, event_callbacks=resend
+        )
+        self._state_pub = self.create_publisher(
+            JointState, JOINT_STATES_TOPIC, fresh(loop_qos), event_callbacks=resend
+        )
         # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
-        self._truth_pub = self.create_publisher(DiagnosticArray, PLANT_TRUTH_TOPIC,
-                                                fresh(loop_qos),
-                                                qos_overriding_options=STREAM_QOS_OVERRIDES)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                               fresh(DIAGNOSTICS_QOS),
-                                               qos_overriding_options=STREAM_QOS_OVERRIDES)
+        self._truth_pub = self.create_publisher(
+            DiagnosticArray,
+            PLANT_TRUTH_TOPIC,
+            fresh(loop_qos),
+            qos_overriding_options=STREAM_QOS_OVERRIDES,
+        )
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray,
+            DIAGNOSTICS_TOPIC,
+            fresh(DIAGNOSTICS_QOS),
+            qos_overriding_options=STREAM_QOS_OVERRIDES,
+        )
         self._info_pub = self.create_publisher(DiagnosticArray, PLANT_INFO_TOPIC, PLANT_INFO_QOS)
 
-    def _publish_info(self, p: SimParameters, dt_ns: int, final_step: int,
-                      timeout_ns: int) -> None:
+    def _publish_info(
+        self, p: SimParameters, dt_ns: int, final_step: int, timeout_ns: int
+    ) -> None:
         """Once, latched: what the peers need to follow this plant's timeline."""
-        info = PlantInfo(dt_ns, final_step, p.mode, timeout_ns,
-                         description=(('duration', repr(p.duration)),
-                                      ('uncertainty_profile', p.uncertainty_profile),
-                                      ('initial_position_deg', repr(list(p.initial_position_deg))),
-                                      ('initial_velocity_deg_per_s',
-                                       repr(list(p.initial_velocity_deg_per_s)))))
-        status = DiagnosticStatus(name=PLANT_INFO_STATUS, hardware_id='crane', message=p.mode,
-                                  values=[KeyValue(key=k, value=v) for k, v in info.values()])
+        info = PlantInfo(
+            dt_ns,
+            final_step,
+            p.mode,
+            timeout_ns,
+            description=(
+                ('duration', repr(p.duration)),
+                ('uncertainty_profile', p.uncertainty_profile),
+                ('initial_position_deg', repr(list(p.initial_position_deg))),
+                ('initial_velocity_deg_per_s', repr(list(p.initial_velocity_deg_per_s))),
+            ),
+        )
+        status = DiagnosticStatus(
+            name=PLANT_INFO_STATUS,
+            hardware_id='crane',
+            message=p.mode,
+            values=[KeyValue(key=k, value=v) for k, v in info.values()],
+        )
         self._info_pub.publish(DiagnosticArray(status=[status]))  # stamped t_0
 
     # --- what the tests and tools read --------------------------------------------------
@@ -186,8 +221,10 @@ class CraneSimNode(Node):
     # --- events to the supervisor ---------------------------------------------------------
 
     def _try_start(self) -> None:
-        matched = (self._state_pub.get_subscription_count() >= 1
-                   and self._command_sub.get_publisher_count() >= 1)
+        matched = (
+            self._state_pub.get_subscription_count() >= 1
+            and self._command_sub.get_publisher_count() >= 1
+        )
         self._carry_out(self.supervisor.try_start(matched, time.monotonic_ns()))
         if self.supervisor.started and self._start_timer is not None:
             self.destroy_timer(self._start_timer)
@@ -205,9 +242,16 @@ class CraneSimNode(Node):
             self._carry_out(self.supervisor.check_graph(time.monotonic_ns()))
 
     def _on_command(self, msg: JointState) -> None:
-        self._carry_out(self.supervisor.on_command(
-            stamp_to_ns(msg.header.stamp), msg.name, msg.effort, msg.position, msg.velocity,
-            time.monotonic_ns()))
+        self._carry_out(
+            self.supervisor.on_command(
+                stamp_to_ns(msg.header.stamp),
+                msg.name,
+                msg.effort,
+                msg.position,
+                msg.velocity,
+                time.monotonic_ns(),
+            )
+        )
 
     def _realtime_tick(self) -> None:
         self._carry_out(self.supervisor.realtime_tick(time.monotonic_ns))
@@ -221,8 +265,11 @@ class CraneSimNode(Node):
         for line in decision.logs:
             self._log(line)
         if decision.start_wall_clock and self._step_timer is None:
-            self._step_timer = self.create_timer(self.supervisor.plant.dt, self._realtime_tick,
-                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._step_timer = self.create_timer(
+                self.supervisor.plant.dt,
+                self._realtime_tick,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         for output in decision.outputs:
             if isinstance(output, StateSample):
                 self._publish_state(output)
@@ -259,15 +306,22 @@ class CraneSimNode(Node):
         msg.effort = list(sample.effort)
         self._state_pub.publish(msg)
         # Off the loop's critical path: the controller already has what it needs.
-        truth = DiagnosticStatus(name=PLANT_TRUTH_STATUS, hardware_id='crane',
-                                 message=self._params.uncertainty_profile,
-                                 values=[KeyValue(key=k, value=repr(v)) for k, v in sample.truth])
+        truth = DiagnosticStatus(
+            name=PLANT_TRUTH_STATUS,
+            hardware_id='crane',
+            message=self._params.uncertainty_profile,
+            values=[KeyValue(key=k, value=repr(v)) for k, v in sample.truth],
+        )
         self._truth_pub.publish(DiagnosticArray(header=msg.header, status=[truth]))
 
     def _publish_report(self, report: Report) -> None:
-        status = DiagnosticStatus(level=bytes([report.level]), name=DIAGNOSTICS_STATUS,
-                                  message=report.message, hardware_id='crane',
-                                  values=[KeyValue(key=k, value=v) for k, v in report.values])
+        status = DiagnosticStatus(
+            level=bytes([report.level]),
+            name=DIAGNOSTICS_STATUS,
+            message=report.message,
+            hardware_id='crane',
+            values=[KeyValue(key=k, value=v) for k, v in report.values],
+        )
         msg = DiagnosticArray(status=[status])
         ns_to_stamp(report.stamp_ns, msg.header.stamp)
         self._diag_pub.publish(msg)
@@ -278,8 +332,12 @@ class CraneSimNode(Node):
 
 
 def main(args: Optional[list] = None) -> int:
-    return run_node(CraneSimNode, args, done=lambda node: node.finished,
-                    failed=lambda node: node.diverged is not None)
+    return run_node(
+        CraneSimNode,
+        args,
+        done=lambda node: node.finished,
+        failed=lambda node: node.diverged is not None,
+    )
 
 
 if __name__ == '__main__':

@@ -106,7 +106,8 @@ class Counters:
 
     rejected_commands: int = 0
     rejected_by_reason: Dict[str, int] = field(
-        default_factory=lambda: {c: 0 for c in REJECT_CATEGORIES})
+        default_factory=lambda: {c: 0 for c in REJECT_CATEGORIES}
+    )
     last_rejection: str = ''
     resent_states: int = 0
     watchdog_engagements: int = 0
@@ -143,12 +144,16 @@ class PublisherWatch:
     def reason(self) -> Optional[str]:
         """Why commands must be refused, or None."""
         if self.graph_conflict is not None:
-            return (f'{len(self.graph_conflict)} controllers publish on {EFFORT_COMMAND_TOPIC}: '
-                    f'{", ".join(self.graph_conflict)}; commands are refused until one remains')
+            return (
+                f'{len(self.graph_conflict)} controllers publish on {EFFORT_COMMAND_TOPIC}: '
+                f'{", ".join(self.graph_conflict)}; commands are refused until one remains'
+            )
         if self.traffic_peak is not None:
-            return (f'two commands answered one state: more than one controller publishes on '
-                    f'{EFFORT_COMMAND_TOPIC} ({", ".join(self.names) or "publishers unknown"}); '
-                    f'commands are refused until one leaves')
+            return (
+                f'two commands answered one state: more than one controller publishes on '
+                f'{EFFORT_COMMAND_TOPIC} ({", ".join(self.names) or "publishers unknown"}); '
+                f'commands are refused until one leaves'
+            )
         return None
 
 
@@ -225,8 +230,9 @@ class PlantSupervisor:
         self.second_plant: Optional[str] = None  # why the plant pauses
         self.diverged: Optional[str] = None  # why the run stopped early
         self.counters, self.window, self.watch = Counters(), ReportWindow(), PublisherWatch()
-        self.published = PublishedStates(self.realtime, self.plant.dt_ns,
-                                         self.options.command_timeout_ns)
+        self.published = PublishedStates(
+            self.realtime, self.plant.dt_ns, self.options.command_timeout_ns
+        )
         self.hold, self.schedule = ZeroOrderHold(), RealtimeSchedule(self.plant.dt_ns)
         self.wall_clock = False  # realtime, after state 0's command: steps follow the wall clock
         self.watchdog_engaged = False
@@ -340,17 +346,26 @@ class PlantSupervisor:
         matched = self.published.matched_since
         if (matched and waited >= STALL_RESEND_NS) or waited >= STALL_REPEAT_NS:
             self.counters.resent_states += 1
-            why = ('a peer matched while the loop waited' if matched
-                   else f'no command for {waited / 1e9:.1f} s')
+            why = (
+                'a peer matched while the loop waited'
+                if matched
+                else f'no command for {waited / 1e9:.1f} s'
+            )
             self._log('info', f'{why}: sending the state at {self.stamp_ns} ns again')
             self._publish(now_ns)
         return self._drain()
 
     # --- commands -----------------------------------------------------------------------
 
-    def on_command(self, stamp_ns: int, names: Sequence[str], effort: Sequence[float],
-                   position: Sequence[float], velocity: Sequence[float],
-                   now_ns: int) -> Decision:
+    def on_command(
+        self,
+        stamp_ns: int,
+        names: Sequence[str],
+        effort: Sequence[float],
+        position: Sequence[float],
+        velocity: Sequence[float],
+        now_ns: int,
+    ) -> Decision:
         """Accept, keep or refuse one command (the stamp rules of `plant_guard`).
 
         Parameters
@@ -373,17 +388,24 @@ class PlantSupervisor:
             self._reject(exc.category, f'command at {stamp_ns} ns: {exc}')
             return self._drain()
         if answered is not None and self.published.contradicts(stamp_ns, answered):
-            self._reject(REJECT_OTHER_STATE,
-                         f'command at {stamp_ns} ns answers a state this plant did not publish '
-                         f'(q, q̇ = {list(answered)!r}): another plant\'s')
+            self._reject(
+                REJECT_OTHER_STATE,
+                f'command at {stamp_ns} ns answers a state this plant did not publish '
+                f'(q, q̇ = {list(answered)!r}): another plant\'s',
+            )
             return self._drain()
         self._route(stamp_ns, u, now_ns)
         return self._drain()
 
     def _route(self, stamp_ns: int, u: Vector2, now_ns: int) -> None:
         if self.wall_clock:
-            rule = realtime_stamp_rule(stamp_ns, self.stamp_ns, self.newest_accepted_ns,
-                                       self.plant.dt_ns, self.options.command_timeout_ns)
+            rule = realtime_stamp_rule(
+                stamp_ns,
+                self.stamp_ns,
+                self.newest_accepted_ns,
+                self.plant.dt_ns,
+                self.options.command_timeout_ns,
+            )
         else:
             rule = lockstep_stamp_rule(stamp_ns, self.stamp_ns)
         if rule is not None:
@@ -393,8 +415,9 @@ class PlantSupervisor:
         elif self.second_plant is not None:
             if not self.wall_clock:
                 self.kept.defer(u)
-            self._reject(REJECT_SECOND_PLANT, f'command at {stamp_ns} ns held back: '
-                                              f'{self.second_plant}')
+            self._reject(
+                REJECT_SECOND_PLANT, f'command at {stamp_ns} ns held back: {self.second_plant}'
+            )
         elif self.conflict is not None:
             if not self.wall_clock:
                 self.kept.refuse(u)
@@ -443,8 +466,9 @@ class PlantSupervisor:
         self.watch.traffic_peak = max(1, len(self.graph.command_publishers()))
         self._check_publishers(now_ns)
         if self.conflict is not None:
-            self._log('error', f'a second command for the answered stamp {stamp_ns} ns: '
-                               f'{self.conflict}')
+            self._log(
+                'error', f'a second command for the answered stamp {stamp_ns} ns: {self.conflict}'
+            )
 
     def _update_conflict(self, now_ns: int) -> None:
         why = self.watch.reason()
@@ -457,8 +481,9 @@ class PlantSupervisor:
                 self._log('error', why)
                 self.kept.refused = {}
         else:
-            self._log('info', f'one controller on {EFFORT_COMMAND_TOPIC} again: commands are '
-                              f'accepted')
+            self._log(
+                'info', f'one controller on {EFFORT_COMMAND_TOPIC} again: commands are accepted'
+            )
             if self.started and not self.finished and not self.wall_clock:
                 self._resume_after_conflict(now_ns)
         if self.started:
@@ -472,15 +497,19 @@ class PlantSupervisor:
             return
         if len(refused) == 1:
             (u,) = refused
-            self._log('info', f'applying the command refused for the pending stamp '
-                              f'{self.stamp_ns} ns')
+            self._log(
+                'info', f'applying the command refused for the pending stamp {self.stamp_ns} ns'
+            )
             self._accept(self.stamp_ns, u, now_ns)
         elif len(refused) > 1:
             self.kept.ambiguous = True
-            self._log('error', f'{len(refused)} different commands for the pending stamp '
-                               f'{self.stamp_ns} ns were refused during the conflict and cannot '
-                               f'be told apart; waiting for a command for it (restart the '
-                               f'remaining controller)')
+            self._log(
+                'error',
+                f'{len(refused)} different commands for the pending stamp '
+                f'{self.stamp_ns} ns were refused during the conflict and cannot '
+                f'be told apart; waiting for a command for it (restart the '
+                f'remaining controller)',
+            )
 
     # --- a second plant -----------------------------------------------------------------
 
@@ -507,13 +536,17 @@ class PlantSupervisor:
             return  # not started, over, a conflict decides, or realtime resumes by itself
         if len(deferred) == 1:
             (u,) = deferred
-            self._log('info', f'applying the command kept for the pending stamp '
-                              f'{self.stamp_ns} ns')
+            self._log(
+                'info', f'applying the command kept for the pending stamp {self.stamp_ns} ns'
+            )
             self._accept(self.stamp_ns, u, now_ns)
             return
         if len(deferred) > 1:
-            self._log('error', f'{len(deferred)} different commands for the pending stamp '
-                               f'{self.stamp_ns} ns arrived during the pause; none is applied')
+            self._log(
+                'error',
+                f'{len(deferred)} different commands for the pending stamp '
+                f'{self.stamp_ns} ns arrived during the pause; none is applied',
+            )
         # The controller refused the pending state during the pause (or its answer is
         # ambiguous): send it again.
         self.counters.resent_states += 1
@@ -541,8 +574,11 @@ class PlantSupervisor:
             behind = self.schedule.drop_lag(clock(), self.plant.step_index)
             if behind:
                 self.window.overruns += 1
-                self._log('warning', f'realtime loop fell {behind} steps behind the wall clock; '
-                                     f'dropped', throttle='overrun')
+                self._log(
+                    'warning',
+                    f'realtime loop fell {behind} steps behind the wall clock; dropped',
+                    throttle='overrun',
+                )
         return self._drain()
 
     def _realtime_effort(self, now_ns: int) -> Vector2:
@@ -553,8 +589,11 @@ class PlantSupervisor:
             self.watchdog_engaged = engaged
             if engaged:
                 self.counters.watchdog_engagements += 1
-                self._log('error', f'watchdog: {self.watchdog_cause(now_ns)}; applying the safe '
-                                   f'effort Gᴺ(q) − D q̇')
+                self._log(
+                    'error',
+                    f'watchdog: {self.watchdog_cause(now_ns)}; applying the safe '
+                    f'effort Gᴺ(q) − D q̇',
+                )
             else:
                 self._log('info', 'watchdog released: a fresh command arrived')
             self._report(now_ns)
@@ -569,11 +608,14 @@ class PlantSupervisor:
         if self.conflict is not None:
             return self.conflict
         age = self.hold.age_ns(now_ns) / 1e9
-        what = 'no command since the start' if self.newest_accepted_ns is None else \
-            'no fresh command'
-        return (f'{what} for {age:.3f} s (command_timeout '
-                f'{self.options.command_timeout_ns / 1e9:g} s; publishers on '
-                f'{EFFORT_COMMAND_TOPIC}: {", ".join(self.watch.names) or "none"})')
+        what = (
+            'no command since the start' if self.newest_accepted_ns is None else 'no fresh command'
+        )
+        return (
+            f'{what} for {age:.3f} s (command_timeout '
+            f'{self.options.command_timeout_ns / 1e9:g} s; publishers on '
+            f'{EFFORT_COMMAND_TOPIC}: {", ".join(self.watch.names) or "none"})'
+        )
 
     def _advance(self, command: Vector2, now_ns: int) -> None:
         """One step with `command`, then publish the new state (or stop: never a NaN)."""
@@ -595,8 +637,11 @@ class PlantSupervisor:
         self._publish(now_ns)
         stamp = self.stamp_ns
         if stamp % PROGRESS_PERIOD_NS == 0:
-            self._log('info', f'simulated {stamp / 1e9:.1f} s of '
-                              f'{self.final_step * self.plant.dt_ns / 1e9:.1f} s')
+            self._log(
+                'info',
+                f'simulated {stamp / 1e9:.1f} s of '
+                f'{self.final_step * self.plant.dt_ns / 1e9:.1f} s',
+            )
         if self.plant.step_index >= self.final_step:
             self.state = PlantState.FINISHED
             self._out.stop_wall_clock = True
@@ -608,9 +653,15 @@ class PlantSupervisor:
         s = self.plant.state
         self.published.add(self.stamp_ns, (s.q1, s.q2, s.dq1, s.dq2), now_ns)
         self.kept.refused = {}
-        self._out.outputs.append(StateSample(self.stamp_ns, (s.q1, s.q2), (s.dq1, s.dq2),
-                                             self._last_effort,
-                                             tuple(self.plant.ground_truth())))
+        self._out.outputs.append(
+            StateSample(
+                self.stamp_ns,
+                (s.q1, s.q2),
+                (s.dq1, s.dq2),
+                self._last_effort,
+                tuple(self.plant.ground_truth()),
+            )
+        )
 
     # --- /diagnostics -------------------------------------------------------------------
 
