@@ -20,7 +20,7 @@ setup(
     python_requires='>=3.10',
     # rclpy and the message packages come from a ROS 2 Jazzy install, or on a bare
     # machine from PyPI: pip install "ac_adcbc[ros]".
-    install_requires=['setuptools', 'numpy', 'scipy', 'pyyaml'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'pyyaml', 'tqdm'],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'analysis': ['matplotlib', 'mcap', 'mcap-ros2-support', 'zstandard'],

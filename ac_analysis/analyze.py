@@ -1,15 +1,11 @@
 """`ac_analyze`: metrics, comparison plots and the regression check of recorded runs.
 
-    ac_analyze DIR [DIR ...] [--json FILE] [--plot FILE.png] [--labels L ...]
+    ac_analyze DIR [DIR ...] [--json FILE] [--plot FILE.png] [--overwrite] [--labels L ...]
                [--regression] [--params-file FILE.yaml]
 
-Each DIR is a rosbag2 MCAP bag (directory or bare .mcap).  The metrics table goes to the
-terminal, and with --json to a file; --plot overlays the runs in one figure.
---params-file is a ROS 2 params YAML (node `ac_controller`, `/**` honoured): the
-regression check builds the law from it, and bags without /ac/controller_state take ϑ
-from it (without it their bound ratio is unavailable).  Exit status 0, 1 when a bag or
-the params cannot be used, 2 on bad arguments.  An error is one line that names the bag
-(or file) and what is wrong with it.
+Each DIR is a rosbag2 MCAP bag (directory or bare .mcap).  An existing --json or --plot
+file is refused unless --overwrite.  Exit status 0, 1 when a bag or the params cannot be
+used, 2 on bad arguments; an error is one line naming the bag (or file) and the fault.
 """
 
 from __future__ import annotations
@@ -41,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='rosbag2 MCAP bag: a directory with metadata.yaml, or a .mcap file')
     parser.add_argument('--json', type=Path, metavar='FILE', help='write the metrics as JSON to FILE')
     parser.add_argument('--plot', type=Path, metavar='FILE.png', help='write the comparison figure to FILE.png')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing --json or --plot file (else one is refused)')
     parser.add_argument('--labels', nargs='+', metavar='LABEL',
                         help='one name per bag for the table and the legend (default: the bag names)')
     parser.add_argument('--regression', action='store_true',
@@ -71,6 +69,22 @@ def load_bag(bag: Path) -> RecordedRun:
     except READ_ERRORS as exc:
         text = describe(exc)
         raise BagError(text if str(bag) in text else f'{bag}: {text}') from None
+
+
+def output_problem(paths: Sequence[Optional[Path]], overwrite: bool) -> Optional[str]:
+    """Why the named output files cannot be written, or None.
+
+    An existing file is refused without --overwrite, as `ros2 bag record` refuses an
+    existing bag; checked before any bag is read, so a refusal costs nothing.
+    """
+    for path in paths:
+        if path is None:
+            continue
+        if path.is_dir():
+            return f'{path} is a directory, not a file to write'
+        if (path.exists() or path.is_symlink()) and not overwrite:
+            return f'{path} exists; pass --overwrite to replace it, or choose another name'
+    return None
 
 
 def _fmt(value: Optional[float], spec: str) -> str:
@@ -148,6 +162,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     labels = args.labels or [b.name for b in args.bags]
     if len(labels) != len(args.bags):
         parser.error(f'--labels gives {len(labels)} names for {len(args.bags)} bags')
+    problem = output_problem([args.json, args.plot], args.overwrite)
+    if problem is not None:
+        print(f'ac_analyze: error: {problem}', file=sys.stderr)
+        return 2
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter('always', UndecodableTopicWarning)

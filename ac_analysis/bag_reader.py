@@ -1,13 +1,7 @@
 """Read rosbag2 MCAP bags without ROS: decoded messages per topic.
 
-A bag is a rosbag2 directory (metadata.yaml plus its MCAP files) or a bare `.mcap`
-file.  Messages are decoded from the `ros2msg` schemas stored in the file itself
-(`mcap_ros2.decoder.DecoderFactory`), so no message package need be installed.  A topic
-whose schema cannot be decoded (not CDR/ros2msg, or a definition the parser rejects) is
-skipped with an `UndecodableTopicWarning` and listed in `BagReader.skipped`; the other
-topics are still read.  Files are read linearly with chunk and data-section CRCs checked.
-A file that is not a bag, or is empty or cut short (a recorder killed, a full disk), is a
-BagError naming the file and what is wrong with it.
+Messages are decoded from the schemas stored in the file; an undecodable topic is skipped
+with a warning, and a file that is not a complete bag is a BagError naming the fault.
 """
 
 from __future__ import annotations

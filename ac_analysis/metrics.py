@@ -1,9 +1,7 @@
-"""Performance metrics of a run, from plain arrays (numpy only).
+"""Performance metrics of a run from plain arrays (numpy only).
 
-Arrays hold one row per sample and one column per joint.  The DDCP of the paper (Eq. 9)
-asks |e_i(t)| < ϑ_i(t) for all t, with e = q − P and ϑ the bound of Eq. 8, so the bound
-ratio |e_i|/ϑ_i < 1 is the figure of merit; the others are the usual tracking and
-control-effort measures, and chattering is the total variation of u per second.
+The figure of merit is the bound ratio |e_i|/ϑ_i of the DDCP (Eqs. 8–9), with the usual
+tracking errors, effort and its total variation per second (chattering).
 """
 
 from __future__ import annotations

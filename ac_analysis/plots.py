@@ -1,9 +1,6 @@
-"""Report figure of one or more runs (matplotlib, Agg backend).
+"""Report figure of one or more overlaid runs (matplotlib, Agg backend).
 
-Panels, one column per joint: joint angle q against the reference P [deg]; tracking
-error e = q − P inside its envelope ±ϑ (the DDCP, Eqs. 8–9) [deg]; control input u
-(Eq. 30) [N·m]; and, across both columns, the adaptive gain α̃ (Eq. 34).  Several runs
-are overlaid, one colour per run, named in the figure legend.
+Per joint: q against P, e inside ±ϑ (Eqs. 8–9) and u (Eq. 30); below, α̃ (Eq. 34).
 """
 
 from __future__ import annotations

@@ -1,12 +1,7 @@
-"""Regression check: replay a bag's states and references through the control law offline.
+"""Regression check: a bag's states and references fed through the control law offline.
 
-The states and references recorded at the same stamp are fed, in stamp order, to
-`AdaptiveController(build_law(resolve(CONTROLLER_SPECS, params)))` — the objects the
-controller node builds from the same parameters — and each offline u_k (Eq. 30) is
-compared with the u_k recorded on /ac/effort_command at that stamp.  α̃ advances between
-the fed stamps exactly as in the node (forward Euler of Eq. 34), so the controller that
-recorded the bag gives a difference of exactly 0: CDR float64 and integer stamps
-round-trip losslessly.
+Each offline u_k (Eq. 30) is compared with the recorded command at that stamp; the
+controller that recorded the bag gives a difference of exactly 0.
 """
 
 from __future__ import annotations
@@ -24,7 +19,7 @@ from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERE
 from ac_common.parameter_spec import node_parameters, resolve
 from ac_controller.adcbc import AdaptiveController
 from ac_controller.parameters import CONTROLLER_SPECS, build_law
-from ac_trajectory.cycloid import ReferenceSample
+from ac_common.types import ReferenceSample
 
 CONTROLLER_NODE = 'ac_controller'
 

@@ -1,8 +1,6 @@
 """A recorded run as numpy arrays, one group per topic, keyed by header stamp.
 
-Messages are matched to joints by name (`ac_common.interface.joint_indices`), sorted by
-header stamp (the recorder's log time is receive time and is not used), and a stamp
-that repeats on a topic keeps its first message (`duplicates` counts the others).
+Joints are matched by name; a stamp that repeats on a topic keeps its first message.
 """
 
 from __future__ import annotations
@@ -14,9 +12,11 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ac_analysis.bag_reader import BagReader
-from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC, EFFORT_COMMAND_TOPIC,
-                                 JOINT_NAMES, JOINT_STATES_TOPIC, PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC,
-                                 REFERENCE_TOPIC, joint_indices, pick, stamp_to_ns)
+from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC,
+                                 EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
+                                 PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC, REFERENCE_TOPIC,
+                                 joint_indices, pick)
+from ac_common.stamps import stamp_to_ns
 from ac_controller.state_fields import parse_state_values
 
 ANALYSED_TOPICS = (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC,
@@ -49,7 +49,7 @@ class RecordedRun:
     effort_command: Optional[StampedSeries]  # effort
     controller_state: Optional[StampedSeries]  # one column per STATE_KEYS key
     skipped_topics: Dict[str, str] = field(default_factory=dict)
-    plant_truth: Optional[StampedSeries] = None  # one column per ac_sim.crane_model.TRUTH_KEYS key
+    plant_truth: Optional[StampedSeries] = None  # one column per ac_common.crane_model.TRUTH_KEYS key
 
 
 def stamp_ns(header) -> int:

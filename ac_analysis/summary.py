@@ -1,8 +1,6 @@
 """From a RecordedRun to the series the metrics and plots use, and to RunMetrics.
 
-Tracking error e and bound ϑ come from /ac/controller_state when the bag has it (the
-controller's own e_i and ϑ_i).  Otherwise e = q − P from /joint_states and
-/ac/reference matched by stamp, and ϑ from a PerformanceBound (Eq. 8) if one is given.
+e and ϑ come from /ac/controller_state when the bag has it, else from q − P and a given bound.
 """
 
 from __future__ import annotations
@@ -20,8 +18,8 @@ from ac_common.parameter_spec import resolve
 from ac_controller.assumption import assumption_w
 from ac_controller.parameters import CONTROLLER_SPECS
 from ac_controller.performance_bound import PerformanceBound
-from ac_sim.crane_model import mass_matrix
-from ac_sim.parameters import crane_parameters
+from ac_common.crane_model import mass_matrix
+from ac_common.crane_specs import crane_parameters
 
 ERROR_KEYS = ('e_1', 'e_2')
 BOUND_KEYS = ('bound_1', 'bound_2')

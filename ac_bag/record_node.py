@@ -1,41 +1,12 @@
 """`ac_record`: record topics into a rosbag2 (MCAP) bag, like `ros2 bag record`.
 
-    ac_record -o DIR [TOPIC ...] [--all] [--compression zstd|lz4|none] [--ros-args ...]
+    ac_record [-o DIR] [--overwrite] [TOPIC ...] [--all] [--compression zstd|lz4|none]
+              [--ros-args ...]
     ac_record --recover DIR
 
-Default topics: every topic of the stack (`ac_common.interface.STACK_TOPICS`).
-
-What it matches in rosbag2 Jazzy (`rosbag2_transport::Recorder`):
-
-- A topic is subscribed once a publisher appears in the graph; its type comes from the
-  graph.  The request adapts to the offers (`Rosbag2QoS::adapt_request_to_offers`):
-  reliable if every publisher is, transient_local if every publisher is (so the history a
-  loop publisher keeps for late joiners is recorded too), else best effort / volatile.
-  The queue is deep (KEEP_LAST 20000) so nothing is dropped while matched.  The offers
-  stored for a topic are those of the publishers present when it was subscribed.
-  `--all` skips hidden topics (a path element starting with `_`), as rosbag2 does.
-- Raw subscriptions: the stored bytes are exactly the CDR that crossed DDS.
-- log time = this node's clock at receipt (sim time when `use_sim_time` is true; before
-  the first /clock arrives that time is 0, and messages received then are stamped 0).
-  publish time = log time, as rosbag2 Jazzy writes when it has no send timestamp.  The
-  MessageInfo (source timestamp) is not used: with this rclpy build the EventsExecutor
-  fails (`SystemError: null argument`) on a raw callback that takes a MessageInfo, and the
-  SingleThreadedExecutor is too slow for the stack's message rate.
-- One copy of each message: a byte-identical copy of a recent message with the same stamp
-  on the same topic (the plant re-sending its pending state) is dropped and counted
-  (`ac_bag.resend_filter`); a different message with the same stamp is kept.
-- SIGINT/SIGTERM (once or repeatedly, at any moment) set a flag the loop checks; the
-  recorder then takes what DDS has already delivered (at most DRAIN_SEC), finishes the
-  file and metadata.yaml and exits 0 (within ~5 s).  Chunks are closed on a wall timer (at
-  most ~0.2 s old), so SIGKILL loses at most that much; `--recover` rebuilds such a bag.
-- A failed write (a full disk) stops the recording cleanly: ERROR on /diagnostics (status
-  'ac_record: bag', repeated every second) and in the log, naming the path and the cause;
-  the bag keeps what was written before and is finished at exit (`ac_bag.mcap_writer`).
-
-The receive callback only appends (channel, times, bytes) to a deque; chunk building and
-compression run on the writer's thread (`ac_bag.mcap_writer`).  The executor is
-rclpy's EventsExecutor driven by `spin_once` (its `spin()` hangs in this build), because a
-SingleThreadedExecutor pass costs ~150 us, too slow for ~15000 messages/s.
+Default topics: every topic of the stack; default DIR: rosbag2_YYYY_MM_DD-HH_MM_SS.  An
+existing bag is refused unless --overwrite.  How it matches rosbag2 (QoS adaptation, raw
+bytes, log time, re-sent copies, signals, a full disk) is in docs/design.md.
 """
 
 from __future__ import annotations
@@ -43,6 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 import rclpy
@@ -59,6 +31,7 @@ from ac_common.params_file import command_line_problem, rcl_message
 from ac_common.ros import DIAGNOSTICS_QOS
 from ac_common.stop_signals import STOP
 
+from .bag_dir import BagDirError, default_bag_name, prepare_bag_dir
 from .bagmeta import OfferedQos
 from .mcap_writer import COMPRESSIONS, BagWriter
 from .msgdef import DefinitionNotFound, message_class, message_definition, type_hash
@@ -226,7 +199,12 @@ class Recorder(Node):
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog='ac_record', description=__doc__.split('\n\n')[0])
     parser.add_argument('topics', nargs='*', help='topics to record (default: the stack topics)')
-    parser.add_argument('-o', '--output', help='bag directory to create')
+    parser.add_argument('-o', '--output',
+                        help='bag directory to create '
+                             '(default: rosbag2_YYYY_MM_DD-HH_MM_SS, local time)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an earlier bag in the output directory (only the '
+                             "recorder's own files; a directory holding anything else is refused)")
     parser.add_argument('-a', '--all', action='store_true', help='record every topic discovered')
     parser.add_argument('--compression', choices=COMPRESSIONS, default='zstd',
                         help='chunk compression (default zstd)')
@@ -234,7 +212,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                         help='rebuild the bag in DIR from a truncated file and exit')
     args = parser.parse_args(list(argv))
     if args.recover is None and args.output is None:
-        parser.error('-o/--output is required (or --recover DIR)')
+        args.output = default_bag_name()   # as `ros2 bag record` names a bag
     if args.all and args.topics:
         parser.error('--all and a topic list exclude each other')
     return args
@@ -293,8 +271,9 @@ def main(args=None) -> int:
         return 0
     topics = None if opts.all else (opts.topics or list(STACK_TOPICS))
     try:
+        prepare_bag_dir(Path(opts.output), opts.overwrite)
         writer = BagWriter(opts.output, compression=opts.compression)
-    except (FileExistsError, OSError, ValueError) as exc:
+    except (BagDirError, FileExistsError, OSError, ValueError) as exc:
         print(f'ac_record: {exc}', file=sys.stderr)
         return 2
     writer.start()

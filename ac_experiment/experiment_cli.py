@@ -10,6 +10,8 @@ Independent runs go in parallel (one per core by default).  Output under
 `<out>/<name>/`: one bag per run, `logs/`, `metrics.json`, `report.md` and the figures.
 Existing outputs are refused; `--overwrite` removes exactly those (files of a user's own
 stay) and refuses a bag directory that holds anything else.  Bad input: one line, rc 2.
+Progress (simulated seconds, ETA) goes to stderr: a tqdm bar on a terminal, else a line
+every 30 s.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Callable, Dict, List, Optional, TextIO
+
+from tqdm import tqdm
 
 from ac_common.domains import NoFreeDomain, claim_domains, release
 from ac_experiment.experiments import (Experiment, ExperimentError, Run, available, check_duration,
@@ -45,15 +49,28 @@ def run_duration(run: Run, override: Optional[float]) -> float:
 
 
 class Progress:
-    """A one-line progress bar (runs done, simulated seconds of the runs under way)."""
+    """Progress over the simulated seconds of every run, with an ETA, on stderr.
 
-    def __init__(self, runs: List[Run], out_dir: Path, durations: Dict[str, float]):
+    A tqdm bar on a terminal; elsewhere (a log file, CI) the same line every LOG_PERIOD s,
+    so a log is not filled with carriage returns.
+    """
+
+    LOG_PERIOD = 30.0   # s of wall time between plain lines when stderr is not a terminal
+    BAR_FORMAT = '{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]{postfix}'
+
+    def __init__(self, runs: List[Run], out_dir: Path, durations: Dict[str, float],
+                 stream: Optional[TextIO] = None, clock: Callable[[], float] = time.monotonic):
         self.runs, self.out_dir, self.durations = runs, out_dir, durations
         self.done: Dict[str, str] = {}
         self.started: Dict[str, bool] = {}
-        self.tty = sys.stdout.isatty()
-        self._last_line = ''
-        self._last_print = 0.0
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty()
+        self.total = sum(durations.values())
+        self.bar = tqdm(total=self.total, unit='sim s', file=self.stream, dynamic_ncols=True,
+                        bar_format=self.BAR_FORMAT, disable=not self.tty)
+        self.clock = clock
+        self._start = clock()
+        self._last_print: Optional[float] = None   # the first call prints
 
     def simulated(self, run: Run) -> float:
         log = self.out_dir / 'logs' / bag_name(run) / 'ac_sim.log'
@@ -63,25 +80,36 @@ class Progress:
             return 0.0
         return float(matches[-1][0]) if matches else 0.0
 
-    def line(self) -> str:
-        total = sum(self.durations.values())
-        sim = sum(self.durations[r.run_id] if r.run_id in self.done else self.simulated(r) for r in self.runs)
-        width = 30
-        filled = int(width * sim / total) if total else width
+    def _progress(self) -> float:
+        """Simulated seconds so far: a finished run counts whole, a running one to its log."""
+        return sum(self.durations[r.run_id] if r.run_id in self.done else self.simulated(r)
+                   for r in self.runs)
+
+    def _postfix(self) -> str:
         active = [f'{r.run_id} {self.simulated(r):.0f}/{self.durations[r.run_id]:.0f} s'
                   for r in self.runs if self.started.get(r.run_id) and r.run_id not in self.done]
-        return (f"[{'#' * filled}{'.' * (width - filled)}] runs {len(self.done)}/{len(self.runs)} · "
-                f"simulated {sim:.0f}/{total:.0f} s" + (' · ' + ', '.join(active) if active else ''))
+        runs = f'runs {len(self.done)}/{len(self.runs)}'
+        return runs + (' · ' + ', '.join(active) if active else '')
+
+    def line(self) -> str:
+        """The plain-text line: the bar, simulated seconds, elapsed < ETA, runs."""
+        done = min(self._progress(), self.total)
+        return tqdm.format_meter(done, self.total, self.clock() - self._start, ncols=100,
+                                 bar_format=self.BAR_FORMAT, postfix=self._postfix())
 
     def show(self, final: bool = False) -> None:
-        text = self.line()
-        now = time.monotonic()
         if self.tty:
-            print('\r' + text.ljust(len(self._last_line)), end='\n' if final else '', flush=True)
-        elif final or text != self._last_line and now - self._last_print > 10.0:
-            print(text, flush=True)
+            # Absolute, not an increment: the logs say how far each run is.
+            self.bar.n = min(self._progress(), self.total)
+            self.bar.set_postfix_str(self._postfix(), refresh=False)
+            self.bar.refresh()
+            if final:
+                self.bar.close()
+            return
+        now = self.clock()
+        if final or self._last_print is None or now - self._last_print >= self.LOG_PERIOD:
+            print(self.line(), file=self.stream, flush=True)
             self._last_print = now
-        self._last_line = text
 
 
 def check_runs(experiment: Experiment, duration: Optional[float]) -> None:

@@ -1,6 +1,6 @@
 """Speed figures of the stack, printed in one run (a benchmark, not a test).
 
-    .venv/bin/python benchmarks/benchmark.py [--graph-seconds 5] [--only FIGURE ...]
+    .venv/bin/python benchmarks/benchmark.py [--graph-seconds 5] [--only FIGURE ...] [--json PATH]
 
 1. law: the ADCBC law, µs per call;
 2. offline: the offline 60 s Sec. 5.2 scenario, wall time;
@@ -19,12 +19,17 @@ Targets: law ≤ 10 µs, offline ≤ 1.5 s, graph ≤ 1.5 × ping-pong per step,
 ≥ 0.9 × 15000 msg/s with nothing lost, realtime 0.7–1.3 steps per wall step, replay
 pacing error ≤ 10 %.  The tests assert only behaviour (nothing lost, order, the watchdog,
 pacing at all); these rates depend on the machine's load, so they are measured here.
+--json writes the figures, their targets and the machine's load to PATH (the README's
+speed table is generated from docs/results/benchmark.json by scripts/update_readme.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
 import os
+import platform
 import signal
 import subprocess
 import sys
@@ -32,6 +37,7 @@ import tempfile
 import time
 import timeit
 from pathlib import Path
+from typing import Any, Dict
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -47,8 +53,8 @@ from ac_common.parameter_spec import resolve  # noqa: E402
 from ac_controller.adcbc import AdcbcLaw  # noqa: E402
 from ac_controller.parameters import CONTROLLER_SPECS, build_law  # noqa: E402
 from ac_experiment.graph import graph_environment, node_command  # noqa: E402
-from ac_sim.closed_loop import Scenario, run_closed_loop  # noqa: E402
-from ac_sim.crane_model import NOMINAL_PARAMETERS  # noqa: E402
+from ac_loop.closed_loop import Scenario, run_closed_loop  # noqa: E402
+from ac_common.crane_model import NOMINAL_PARAMETERS  # noqa: E402
 from ac_sim.plant_guard import safe_effort  # noqa: E402
 from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
 
@@ -326,42 +332,89 @@ def replay_pacing_error() -> float:
     return (arrivals[-1] - arrivals[0]) / expected - 1.0
 
 
-def print_law_and_offline(figures) -> None:
+# The targets of the docstring as (lowest, highest) allowed values; None: no limit that side.
+TARGETS = {
+    'law_us': (None, 10.0),
+    'offline_s': (None, 1.5),
+    'graph_three_processes_60s_s': (None, 15.0),
+    'graph_over_ping_pong': (None, 1.5),
+    'recorder_msg_per_s': (0.9 * LOCKSTEP_MSG_RATE, None),
+    'recorder_lost': (0, 0),
+    'realtime_steps_per_wall_step': (0.7, 1.3),
+    'replay_pacing_error_percent': (-10.0, 10.0),
+}
+
+
+def met(value: float, low, high) -> bool:
+    return (low is None or value >= low) and (high is None or value <= high)
+
+
+def print_law_and_offline(figures, results: Dict[str, Any]) -> None:
     if 'law' in figures:
-        law = law_us_per_call(AdcbcLaw())
+        law = results['law_us'] = law_us_per_call(AdcbcLaw())
         print(f'control law (ADCBC alone):      {law:8.2f} µs per call        (target ≤ 10)')
         guarded = law_us_per_call(build_law(resolve(CONTROLLER_SPECS, {})))
+        results['law_with_safety_us'] = guarded
         print(f'control law as the node runs it:{guarded:8.2f} µs per call        (with the safety layer)')
     if 'offline' in figures:
-        offline = offline_seconds()
+        offline = results['offline_s'] = offline_seconds()
         print(f'offline 60 s scenario:          {offline:8.2f} s wall           (target ≤ 1.5)')
 
 
-def print_graph(graph_seconds: float) -> None:
+def print_graph(graph_seconds: float, results: Dict[str, Any]) -> None:
     steps = int(graph_seconds * 1000)
     in_process = graph_step_us(graph_seconds, separate_processes=False)
+    results['graph_one_process_us_per_step'] = in_process
+    results['graph_one_process_60s_s'] = in_process * 0.06
     print(f'node graph, one process:        {in_process:8.1f} µs per step  → 60 s in {in_process * 0.06:5.1f} s')
     across = graph_step_us(graph_seconds, separate_processes=True)
+    results['graph_three_processes_us_per_step'] = across
+    results['graph_three_processes_60s_s'] = across * 0.06
     print(f'node graph, three processes:    {across:8.1f} µs per step  → 60 s in {across * 0.06:5.1f} s'
           f'  (target ≤ 15 s)')
-    ping = ping_pong_us(steps)
+    ping = results['ping_pong_us'] = ping_pong_us(steps)
     print(f'bare ping-pong, two processes:  {ping:8.1f} µs per round trip')
+    results['graph_over_ping_pong'] = across / ping
     print(f'graph step / ping-pong:         {across / ping:8.2f} ×                (target ≤ 1.5)')
 
 
-def print_transport(figures) -> None:
+def print_transport(figures, results: Dict[str, Any]) -> None:
     if 'recorder' in figures:
         reached, published, recorded = recorder_rate()
+        results.update(recorder_msg_per_s=reached, recorder_published=published,
+                       recorder_recorded=recorded, recorder_lost=published - recorded)
         print(f'recorder at the lockstep rate:  {reached:8.0f} msg/s reached, {published - recorded} of '
               f'{published} lost  (target ≥ {0.9 * LOCKSTEP_MSG_RATE:.0f}, none lost)')
     if 'realtime' in figures:
         taken, scheduled = realtime_ratio()
+        results.update(realtime_steps_per_wall_step=taken,
+                       realtime_scheduled_per_wall_step=scheduled)
         print(f'realtime plant, dt = 10 ms:     {taken:8.2f} steps per wall step  ({scheduled:.2f} scheduled; '
               f'target 0.7–1.3)')
     if 'replay' in figures:
         error = replay_pacing_error()
+        results['replay_pacing_error_percent'] = 100 * error
         print(f'replay pacing at --rate 4:      {100 * error:+8.1f} % of the recorded span / rate'
               f'  (target within ±10)')
+
+
+def machine() -> Dict[str, Any]:
+    """What the figures depend on besides the code: cores, load, interpreter."""
+    return {'cpus': os.cpu_count(), 'load_average_1_5_15_min': list(os.getloadavg()),
+            'python': platform.python_version(), 'platform': platform.platform()}
+
+
+def write_json(path: Path, args, results: Dict[str, Any], load_at_start: Dict[str, Any]) -> None:
+    document = {
+        'date': datetime.datetime.now().astimezone().isoformat(timespec='seconds'),
+        'graph_seconds': args.graph_seconds,
+        'machine_at_start': load_at_start, 'machine_at_end': machine(),
+        'figures': results,
+        'targets': {k: {'min': low, 'max': high, 'met': met(results[k], low, high)}
+                    for k, (low, high) in TARGETS.items() if k in results},
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(document, indent=2, ensure_ascii=False) + '\n')
 
 
 FIGURES = ('law', 'offline', 'graph', 'recorder', 'realtime', 'replay')
@@ -373,12 +426,19 @@ def main() -> None:
                         help='simulated seconds per node-graph measurement (1 kHz steps)')
     parser.add_argument('--only', nargs='+', choices=FIGURES, default=list(FIGURES), metavar='FIGURE',
                         help=f'measure only these figures ({", ".join(FIGURES)}; default: all)')
+    parser.add_argument('--json', type=Path, metavar='PATH',
+                        help='also write the figures as JSON to PATH')
     args = parser.parse_args()
     figures = set(args.only)
-    print_law_and_offline(figures)
+    results: Dict[str, Any] = {}
+    load_at_start = machine()
+    print_law_and_offline(figures, results)
     if 'graph' in figures:
-        print_graph(args.graph_seconds)
-    print_transport(figures)
+        print_graph(args.graph_seconds, results)
+    print_transport(figures, results)
+    if args.json is not None:
+        write_json(args.json, args, results, load_at_start)
+        print(f'figures: {args.json}')
 
 
 if __name__ == '__main__':

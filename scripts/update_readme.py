@@ -1,16 +1,23 @@
-"""Regenerate the README's parameter tables from the nodes' own specs.
+"""Regenerate the README's generated sections from the specs and the committed figures.
 
     .venv/bin/python scripts/update_readme.py
+    .venv/bin/python scripts/update_readme.py --paper-metrics bags/paper/metrics.json
 
-The tables stand between `<!-- parameters:begin -->` and `<!-- parameters:end -->`;
-test/test_readme.py fails when they are out of date.
+Each section stands between `<!-- NAME:begin -->` and `<!-- NAME:end -->`: `parameters`
+from the nodes' specs, `results` from docs/results/paper_metrics.json (the summary of an
+`ac_experiment run paper` metrics.json, written by --paper-metrics) and `speed` from
+docs/results/benchmark.json (`benchmarks/benchmark.py --json`).  test/test_readme.py
+fails when a section is out of date.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import re
 import sys
 from pathlib import Path
+from typing import Any, Dict, List, Optional
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -20,24 +27,311 @@ from ac_controller.parameters import CONTROLLER_SPECS  # noqa: E402
 from ac_sim.parameters import SIM_SPECS  # noqa: E402
 from ac_trajectory.parameters import TRAJECTORY_SPECS  # noqa: E402
 
-BEGIN, END = '<!-- parameters:begin -->', '<!-- parameters:end -->'
+README = ROOT / 'README.md'
+RESULTS = ROOT / 'docs' / 'results'
+PAPER_METRICS = RESULTS / 'paper_metrics.json'
+BENCHMARK = RESULTS / 'benchmark.json'
+PLANTS = {'paper_sec52': 'Sec. 5.2 uncertain', 'nominal': 'nominal'}
+JOINT_FIELDS = (
+    'joint',
+    'max_bound_ratio',
+    'first_bound_crossing_s',
+    'rms_error_deg',
+    'max_abs_u_Nm',
+    'chattering_Nm_per_s',
+)
+
+
+# -- parameters -------------------------------------------------------------------------------
 
 
 def parameter_tables() -> str:
     parts = []
-    for node, specs in (('ac_sim', SIM_SPECS), ('ac_trajectory', TRAJECTORY_SPECS),
-                        ('ac_controller', CONTROLLER_SPECS)):
+    for node, specs in (
+        ('ac_sim', SIM_SPECS),
+        ('ac_trajectory', TRAJECTORY_SPECS),
+        ('ac_controller', CONTROLLER_SPECS),
+    ):
         parts.append(f'### {node}\n\n{spec_table(specs)}\n')
     return '\n'.join(parts)
 
 
-def updated(text: str) -> str:
-    pattern = re.compile(re.escape(BEGIN) + '.*?' + re.escape(END), re.S)
+# -- results: the paper experiment ------------------------------------------------------------
+
+
+def run_summary(run, entry: Optional[Dict[str, Any]], failure: Optional[str]) -> Dict[str, Any]:
+    """What the README's run table needs of one run's metrics entry."""
+    head = {
+        'run_id': run.run_id,
+        'label': run.label,
+        'controller': run.parameters.get('ac_controller', {}).get('controller_type', 'adcbc'),
+        'plant': run.parameters.get('ac_sim', {}).get('uncertainty_profile', 'paper_sec52'),
+    }
+    if entry is None:
+        return {**head, 'failed': failure or 'no metrics'}
+    alpha = entry.get('alpha_range') or {}
+    w = entry.get('assumption_w')
+    regression = entry.get('regression')
+    return {
+        **head,
+        'duration_s': entry['duration_s'],
+        'wall_time_s': entry.get('wall_time_s'),
+        'joints': [{k: j[k] for k in JOINT_FIELDS} for j in entry['joints']],
+        'alpha_max': max((a['max'] for a in alpha.values()), default=None),
+        'w_range': None if w is None else [w['min'], w['max']],
+        'regression_identical': None if regression is None else regression['identical'],
+    }
+
+
+def paper_summary(metrics: Dict[str, Any]) -> Dict[str, Any]:
+    """The summary of an experiment's metrics.json that the README's tables are made from."""
+    from ac_experiment.experiments import load_experiment
+
+    experiment = load_experiment(metrics['experiment'])
+    if len(experiment.runs) != len(metrics['runs']):
+        raise SystemExit(
+            f"metrics.json has {len(metrics['runs'])} runs, experiment "
+            f"{experiment.name} has {len(experiment.runs)}"
+        )
+    failures = metrics.get('failures') or {}
+    return {
+        'generated_by': 'scripts/update_readme.py --paper-metrics, from ac_experiment run '
+        f"{metrics['experiment']}'s metrics.json",
+        'experiment': metrics['experiment'],
+        'claims': [
+            {
+                'section': section,
+                'paper': c['paper'],
+                'passed': c['passed'],
+                'measured': c['measured'],
+            }
+            for section, claims in metrics['claims'].items()
+            for c in claims
+        ],
+        'runs': [
+            run_summary(run, entry, failures.get(run.run_id))
+            for run, entry in zip(experiment.runs, metrics['runs'])
+        ],
+    }
+
+
+def _cell(text: str) -> str:
+    return text.replace('|', '\\|')
+
+
+def _row(*cells: object) -> str:
+    return '| ' + ' | '.join(str(c) for c in cells) + ' |'
+
+
+def _num(value: Optional[float], spec: str, bold_from: Optional[float] = None) -> str:
+    if value is None:
+        return '–'
+    text = format(value, spec)
+    return f'**{text}**' if bold_from is not None and value >= bold_from else text
+
+
+def _sci(value: float, digits: int) -> str:
+    """1.85e5 rather than 1.85e+05: a table cell, not a float literal."""
+    mantissa, exponent = f'{value:.{digits}e}'.split('e')
+    return f'{mantissa}e{int(exponent)}'
+
+
+def claims_table(summary: Dict[str, Any]) -> List[str]:
+    rows = [_row("paper's claim", 'result', 'measured'), _row('---', '---', '---')]
+    for c in summary['claims']:
+        result = 'PASS' if c['passed'] else '**FAIL**'
+        rows.append(_row(_cell(c['paper']), result, _cell(c['measured'])))
+    return rows
+
+
+RUN_COLUMNS = ('run (60 s)', 'controller', 'plant', 'max \\|e\\|/ϑ main', 'max \\|e\\|/ϑ aux',
+               'left the bound at [s]', 'rms e aux [°]', 'max \\|u1\\| [N·m]', 'TV(u) [N·m/s]',
+               'law replayed')
+
+
+def run_row(run: Dict[str, Any]) -> str:
+    name = f"{run['label']} (`{run['run_id']}`)"
+    plant = PLANTS.get(run['plant'], run['plant'])
+    if 'failed' in run:
+        blanks = [''] * (len(RUN_COLUMNS) - 4)
+        return _row(name, run['controller'], plant, f"run failed: {_cell(run['failed'])}", *blanks)
+    main, aux = run['joints']
+    crossings = [j['first_bound_crossing_s'] for j in run['joints']
+                 if j['first_bound_crossing_s'] is not None]
+    tv = sum(j['chattering_Nm_per_s'] or 0.0 for j in run['joints'])
+    replayed = {True: 'identical', False: '**differs**', None: '–'}[run['regression_identical']]
+    first_left = min(crossings) if crossings else None
+    return _row(name, run['controller'], plant,
+                _num(main['max_bound_ratio'], '.3f', 1.0),
+                _num(aux['max_bound_ratio'], '.3f', 1.0),
+                _num(first_left, '.2f'), _num(aux['rms_error_deg'], '.3f'),
+                _sci(main['max_abs_u_Nm'], 2), _sci(tv, 1), replayed)
+
+
+def results_section(summary: Dict[str, Any]) -> str:
+    runs = summary['runs']
+    walls = [r['wall_time_s'] for r in runs if r.get('wall_time_s') is not None]
+    passed = sum(c['passed'] for c in summary['claims'])
+    each = f', each {min(walls) / 60:.1f}–{max(walls) / 60:.1f} min of wall time' if walls else ''
+    lines = [f"{passed} of {len(summary['claims'])} claims PASS in this run of `ac_experiment run "
+             f"{summary['experiment']}` on this machine ({len(runs)} runs{each}). The tables are "
+             'generated from `docs/results/paper_metrics.json`.', '']
+    lines += claims_table(summary) + ['']
+    lines += [_row(*RUN_COLUMNS), _row(*['---'] * len(RUN_COLUMNS))]
+    lines += [run_row(r) for r in runs]
+    return '\n'.join(lines) + '\n'
+
+
+# -- speed: the benchmark ---------------------------------------------------------------------
+
+
+def _limits(low: Optional[float], high: Optional[float], unit: str) -> str:
+    if low is not None and high is not None:
+        if low == high:
+            return f'{low:g}{unit}'
+        return f'within ±{high:g}{unit}' if low == -high else f'{low:g}–{high:g}{unit}'
+    return f'≤ {high:g}{unit}' if high is not None else f'≥ {low:g}{unit}'
+
+
+def _target(bench: Dict[str, Any], key: str, unit: str = '') -> str:
+    """The target as the benchmark wrote it, and whether this run met it."""
+    target = bench['targets'].get(key)
+    if target is None:
+        return '—'
+    verdict = 'met' if target['met'] else '**missed**'
+    return f"{_limits(target['min'], target['max'], unit)} ({verdict})"
+
+
+# Each: the README rows of one benchmark figure, or None when the run did not measure it.
+
+def _law(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'law_us' not in f:
+        return None
+    return _row('ADCBC law, one call',
+                f"{f['law_us']:.1f} µs ({f['law_with_safety_us']:.1f} µs with the safety layer, "
+                'as the node runs it)', _target(b, 'law_us', ' µs'))
+
+
+def _offline(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'offline_s' not in f:
+        return None
+    return _row('offline 60 s Sec. 5.2 scenario', f"{f['offline_s']:.2f} s",
+                _target(b, 'offline_s', ' s'))
+
+
+def _graph(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'graph_one_process_us_per_step' not in f:
+        return None
+    return '\n'.join([
+        _row('node graph, three nodes in one process',
+             f"{f['graph_one_process_us_per_step']:.0f} µs per step "
+             f"(60 s in {f['graph_one_process_60s_s']:.0f} s)", '—'),
+        _row('node graph, three processes',
+             f"{f['graph_three_processes_us_per_step']:.0f} µs per step "
+             f"(60 s in {f['graph_three_processes_60s_s']:.0f} s)",
+             f"60 s in {_target(b, 'graph_three_processes_60s_s', ' s')}"),
+        _row('bare rclpy ping-pong (JointState there and back, same QoS and executor)',
+             f"{f['ping_pong_us']:.0f} µs per round trip", '—'),
+        _row('graph step / ping-pong', f"{f['graph_over_ping_pong']:.1f}×",
+             _target(b, 'graph_over_ping_pong', '×'))])
+
+
+def _recorder(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'recorder_msg_per_s' not in f:
+        return None
+    return _row('`ac_record` fed the lockstep rate (5 topics, busy loop)',
+                f"{f['recorder_msg_per_s']:.0f} msg/s reached, "
+                f"{f['recorder_lost']} of {f['recorder_published']} lost",
+                f"{_target(b, 'recorder_msg_per_s', ' msg/s')}; "
+                f"lost: {_target(b, 'recorder_lost')}")
+
+
+def _realtime(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'realtime_steps_per_wall_step' not in f:
+        return None
+    return _row('realtime plant, dt = 10 ms',
+                f"{f['realtime_steps_per_wall_step']:.2f} steps per wall step "
+                f"({f['realtime_scheduled_per_wall_step']:.2f} scheduled)",
+                _target(b, 'realtime_steps_per_wall_step'))
+
+
+def _replay(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'replay_pacing_error_percent' not in f:
+        return None
+    return _row('`ac_replay --rate 4` pacing',
+                f"{f['replay_pacing_error_percent']:+.1f} % of the recorded span / rate",
+                _target(b, 'replay_pacing_error_percent', ' %'))
+
+
+SPEED_ROWS = (_law, _offline, _graph, _recorder, _realtime, _replay)
+
+
+def speed_section(bench: Dict[str, Any]) -> str:
+    start = bench['machine_at_start']
+    load = start['load_average_1_5_15_min'][0]
+    busy = ' (other work shared the machine)' if load > 0.5 * start['cpus'] else ''
+    lines = [f"Measured by `benchmarks/benchmark.py --json` on {bench['date'][:10]}, "
+             f"{start['cpus']} cores, load average {load:.1f} at the start{busy}. Generated from "
+             '`docs/results/benchmark.json`.', '',
+             _row('figure', 'measured', 'target'), _row('---', '---', '---')]
+    lines += [row for row in (r(bench) for r in SPEED_ROWS) if row]
+    return '\n'.join(lines) + '\n'
+
+
+# -- the README -------------------------------------------------------------------------------
+
+
+def _load(path: Path) -> Dict[str, Any]:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f'{path}: {exc}') from None
+
+
+def sections() -> Dict[str, str]:
+    return {
+        'parameters': parameter_tables(),
+        'results': results_section(_load(PAPER_METRICS)),
+        'speed': speed_section(_load(BENCHMARK)),
+    }
+
+
+def replace_section(text: str, name: str, body: str) -> str:
+    begin, end = f'<!-- {name}:begin -->', f'<!-- {name}:end -->'
+    pattern = re.compile(re.escape(begin) + '.*?' + re.escape(end), re.S)
     if not pattern.search(text):
-        raise SystemExit(f'README.md has no {BEGIN} … {END} section')
-    return pattern.sub(lambda _: f'{BEGIN}\n{parameter_tables()}{END}', text)
+        raise SystemExit(f'README.md has no {begin} … {end} section')
+    return pattern.sub(lambda _: f'{begin}\n{body}{end}', text)
+
+
+def updated(text: str) -> str:
+    for name, body in sections().items():
+        text = replace_section(text, name, body)
+    return text
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        '--paper-metrics',
+        type=Path,
+        metavar='METRICS_JSON',
+        help=f'first write {PAPER_METRICS.relative_to(ROOT)} from this experiment metrics.json',
+    )
+    args = parser.parse_args(argv)
+    if args.paper_metrics is not None:
+        summary = paper_summary(_load(args.paper_metrics))
+        PAPER_METRICS.parent.mkdir(parents=True, exist_ok=True)
+        PAPER_METRICS.write_text(json.dumps(summary, indent=2, ensure_ascii=False) + '\n')
+    README.write_text(updated(README.read_text()))
+    return 0
 
 
 if __name__ == '__main__':
-    readme = ROOT / 'README.md'
-    readme.write_text(updated(readme.read_text()))
+    raise SystemExit(main())

@@ -1,12 +1,12 @@
-"""Messages of every stack type, exact CDR bytes and waiting helpers for the ac_bag tests.
+"""Messages of every stack type and exact CDR bytes for the ac_bag tests.
 
 The shared test/conftest.py sets ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE and
-PYTHONPATH in os.environ, so subprocesses inherit them.
+PYTHONPATH in os.environ, so subprocesses inherit them; waiting is its `spin` fixture
+(`spin_until`).
 """
 
 import functools
 import os
-import time
 from pathlib import Path
 from typing import Callable, Dict, List
 
@@ -71,19 +71,6 @@ def stack_messages(n: int) -> Dict[str, List[object]]:
         'diagnostic_msgs/msg/DiagnosticArray': diagnostics,
     }
     return {topic: [makers[t](i) for i in range(n)] for topic, t in STACK_TOPICS.items()}
-
-
-def wait_until(condition: Callable[[], bool], timeout: float, step: Callable[[], None] = None) -> bool:
-    """Run `step` (e.g. an executor spin_once) until `condition()` or the deadline."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        if step is not None:
-            step()
-        else:
-            time.sleep(0.01)
-    return condition()
 
 
 @functools.lru_cache(maxsize=1)

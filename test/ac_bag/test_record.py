@@ -21,7 +21,7 @@ from ac_bag.msgdef import message_class
 from ac_bag.record_node import Recorder
 from ac_common.interface import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, STACK_TOPICS
 from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
-from bag_helpers import REPO, stack_messages, subprocess_env, wait_until
+from bag_helpers import REPO, stack_messages, subprocess_env
 
 pytestmark = pytest.mark.ros
 
@@ -61,23 +61,23 @@ def in_process_recorder(context, writer, topics, **node_kwargs):
     return recorder, source, spin, close
 
 
-def test_records_every_stack_message(ros_context, tmp_path):
+def test_records_every_stack_message(ros_context, tmp_path, spin):
     writer = BagWriter(tmp_path / 'bag')
     writer.start()
-    recorder, source, spin, close = in_process_recorder(ros_context, writer, list(STACK_TOPICS))
+    recorder, source, step, close = in_process_recorder(ros_context, writer, list(STACK_TOPICS))
     try:
         publishers = {
             topic: source.create_publisher(message_class(t), topic,
                                            DIAGNOSTICS_QOS if topic == DIAGNOSTICS_TOPIC else LOOP_QOS)
             for topic, t in STACK_TOPICS.items()}
-        assert wait_until(lambda: all(p.get_subscription_count() > 0 for p in publishers.values()),
-                          DISCOVERY_TIMEOUT, spin), 'recorder did not subscribe to every topic'
+        assert spin(step, lambda: all(p.get_subscription_count() > 0 for p in publishers.values()),
+                    DISCOVERY_TIMEOUT), 'recorder did not subscribe to every topic'
         messages = stack_messages(N)
         for i in range(N):
             for topic, publisher in publishers.items():
                 publisher.publish(messages[topic][i])
         expected = N * len(STACK_TOPICS)
-        assert wait_until(lambda: sum(recorder.received.values()) >= expected, 20.0, spin), \
+        assert spin(step, lambda: sum(recorder.received.values()) >= expected, 20.0), \
             recorder.received
     finally:
         close()
@@ -93,13 +93,13 @@ def test_records_every_stack_message(ros_context, tmp_path):
     assert all(q['reliability'] == 'reliable' for q in offered.values())
 
 
-def test_all_topics_and_sim_time(ros_context, tmp_path):
+def test_all_topics_and_sim_time(ros_context, tmp_path, spin):
     """--all finds a topic nobody named; under use_sim_time log time is the /clock time."""
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
     writer = BagWriter(tmp_path / 'bag')
-    recorder, source, spin, close = in_process_recorder(
+    recorder, source, step, close = in_process_recorder(
         ros_context, writer, None, parameter_overrides=[Parameter('use_sim_time', value=True)])
     sim_ns = 42_000_000_123
     try:
@@ -110,12 +110,12 @@ def test_all_topics_and_sim_time(ros_context, tmp_path):
         def clock_arrived():
             clock.publish(clock_msg)
             return recorder.get_clock().now().nanoseconds == sim_ns
-        assert wait_until(clock_arrived, DISCOVERY_TIMEOUT, spin), 'recorder never got /clock'
+        assert spin(step, clock_arrived, DISCOVERY_TIMEOUT), 'recorder never got /clock'
         chatter = source.create_publisher(String, '/ac_bag_unlisted', LOOP_QOS)
-        assert wait_until(lambda: chatter.get_subscription_count() > 0, DISCOVERY_TIMEOUT, spin)
+        assert spin(step, lambda: chatter.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
         for i in range(10):
             chatter.publish(String(data=f'm{i}'))
-        assert wait_until(lambda: recorder.received.get('/ac_bag_unlisted', 0) >= 10, 10.0, spin)
+        assert spin(step, lambda: recorder.received.get('/ac_bag_unlisted', 0) >= 10, 10.0)
         assert '/clock' in recorder.recorded_topics
     finally:
         close()
@@ -142,13 +142,13 @@ def source_node(ros_context):
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_signal_finishes_bag(tmp_path, source_node, sig):
+def test_signal_finishes_bag(tmp_path, source_node, sig, spin):
     from sensor_msgs.msg import JointState
     bag = tmp_path / 'bag'
     proc, log = start_recorder(bag, JOINT_STATES_TOPIC)
     try:
         publisher = source_node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
-        assert wait_until(lambda: publisher.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
+        assert spin(None, lambda: publisher.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
         messages = stack_messages(N)[JOINT_STATES_TOPIC]
         for msg in messages:
             publisher.publish(msg)
@@ -192,7 +192,7 @@ def publish_indices(publisher, indices):
         publisher.publish(msg)
 
 
-def test_sigkill_then_recover_keeps_every_flushed_chunk(tmp_path, source_node):
+def test_sigkill_then_recover_keeps_every_flushed_chunk(tmp_path, source_node, spin):
     """What the chunk timer had written before a SIGKILL is intact after --recover, in order."""
     from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
@@ -203,11 +203,11 @@ def test_sigkill_then_recover_keeps_every_flushed_chunk(tmp_path, source_node):
     sent = [first]   # messages 0 .. sent[0] - 1 are published
     try:
         publisher = source_node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
-        assert wait_until(lambda: publisher.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
+        assert spin(None, lambda: publisher.get_subscription_count() > 0, DISCOVERY_TIMEOUT)
         publish_indices(publisher, range(first))
         assert publisher.wait_for_all_acked(Duration(seconds=10))
         # The recorder holds them; its chunk timer writes them out without any signal.
-        assert wait_until(lambda: len(flushed_indices(path)) >= first, 10.0), \
+        assert spin(None, lambda: len(flushed_indices(path)) >= first, 10.0), \
             'no chunk was written while the recorder ran'
 
         def streamed_past_a_chunk():
@@ -215,7 +215,7 @@ def test_sigkill_then_recover_keeps_every_flushed_chunk(tmp_path, source_node):
             sent[0] += burst
             return len(flushed_indices(path)) > first
         # Keep streaming until a later chunk is on disk too, then die with more in flight.
-        assert wait_until(streamed_past_a_chunk, 10.0)
+        assert spin(None, streamed_past_a_chunk, 10.0)
         publish_indices(publisher, range(sent[0], sent[0] + 10 * burst))
         on_disk = flushed_indices(path)
         proc.send_signal(signal.SIGKILL)
@@ -236,7 +236,7 @@ def test_sigkill_then_recover_keeps_every_flushed_chunk(tmp_path, source_node):
     assert info['message_count'] == len(got)
 
 
-def test_nothing_lost_at_the_lockstep_rate(tmp_path, source_node):
+def test_nothing_lost_at_the_lockstep_rate(tmp_path, source_node, spin):
     """Published at up to 3000 steps/s x 5 stack messages = 15000 messages/s: none lost, each
     topic in publish order.  The rate a busy loop reaches here depends on the machine's load,
     so it is a figure of benchmarks/benchmark.py, not an assertion."""
@@ -247,8 +247,8 @@ def test_nothing_lost_at_the_lockstep_rate(tmp_path, source_node):
     rate, seconds = 15000.0, 2.0
     try:
         publishers = [source_node.create_publisher(JointState, t, LOOP_QOS) for t in topics]
-        assert wait_until(lambda: all(p.get_subscription_count() > 0 for p in publishers),
-                          DISCOVERY_TIMEOUT)
+        assert spin(None, lambda: all(p.get_subscription_count() > 0 for p in publishers),
+                    DISCOVERY_TIMEOUT)
         msg = JointState(name=['main_boom_joint', 'aux_boom_joint'], position=[1.0, 2.0],
                          velocity=[0.1, 0.2], effort=[3.0, 4.0])
         total = int(rate * seconds)

@@ -12,7 +12,7 @@ from ac_bag.mcap_writer import BagWriter
 from ac_bag.msgdef import message_definition, type_hash
 from ac_common.interface import CLOCK_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC, STACK_TOPICS
 from ac_common.ros import LOOP_QOS
-from bag_helpers import REPO, SAMPLES, cdr, stack_messages, subprocess_env, wait_until
+from bag_helpers import REPO, SAMPLES, cdr, stack_messages, subprocess_env
 
 pytestmark = pytest.mark.ros
 
@@ -61,7 +61,7 @@ def replay(*args):
                             cwd=str(REPO), env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
-def test_replay_filtered_and_paced(ros_context, bag):
+def test_replay_filtered_and_paced(ros_context, bag, spin):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
@@ -73,9 +73,9 @@ def test_replay_filtered_and_paced(ros_context, bag):
     proc = replay( bag_dir, '--topics', JOINT_STATES_TOPIC, '--rate', rate,
                   '--clock', 50, '--wait-for-subscribers')
     try:
-        assert wait_until(lambda: len(sink.got[JOINT_STATES_TOPIC]) >= N, 30.0, sink.spin)
+        assert spin(sink.spin, lambda: len(sink.got[JOINT_STATES_TOPIC]) >= N, 30.0)
         assert proc.wait(timeout=30) == 0
-        wait_until(lambda: False, 0.3, sink.spin)   # let stragglers (a duplicate would show) arrive
+        spin(sink.spin, lambda: False, 0.3)   # let stragglers (a duplicate would show) arrive
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -94,14 +94,14 @@ def test_replay_filtered_and_paced(ros_context, bag):
     assert len({c for c in clock if T0 < c < last}) >= 2, clock
 
 
-def test_replays_the_rosbag2_sample(ros_context):
+def test_replays_the_rosbag2_sample(ros_context, spin):
     from rcl_interfaces.msg import ParameterEvent
     sink = Sink(ros_context, {'/replayed_events': (ParameterEvent, 10)})
     proc = replay( SAMPLES / 'only_topics.mcap', '--rate', 10,
                   '--topics', '/parameter_events', '/events/write_split',
                   '--remap', '/parameter_events:=/replayed_events', '--wait-for-subscribers')
     try:
-        assert wait_until(lambda: len(sink.got['/replayed_events']) >= 7, 30.0, sink.spin)
+        assert spin(sink.spin, lambda: len(sink.got['/replayed_events']) >= 7, 30.0)
         out, _ = proc.communicate(timeout=30)
         assert proc.returncode == 0
     finally:

@@ -5,9 +5,9 @@ import signal
 
 import pytest
 
-pytest.importorskip('rclpy')
+from ac_common.stop_signals import StopFlag, STOP, wait_for_acks
 
-from ac_common.stop_signals import StopFlag, STOP, wait_for_acks  # noqa: E402
+pytestmark = pytest.mark.ros
 
 
 @pytest.fixture
