@@ -1,14 +1,8 @@
-"""Offline closed-loop simulator: plant + trajectory + controller in one loop, no DDS.
+"""Offline closed loop: plant + trajectory + controller in one loop, no DDS.
 
-It is the ground truth the node graph must reproduce, so it fixes the discretisation
-every implementation shares (issue #2):
-
-- time stamps are integer nanoseconds, t_k = k·dt;
-- the control u_k and dα̃/dt are computed at t_k from the state at t_k and held over
-  [t_k, t_k + dt];
-- the plant advances with classical RK4 (`rk4_step`), true parameters evaluated at each
-  stage's time;
-- α̃ advances by forward Euler, α̃_{k+1} = α̃_k + dt·dα̃/dt.
+The ground truth the node graph must reproduce; it fixes the discretisation every loop
+shares (docs/design.md): t_k = k·dt in integer ns, u_k held over [t_k, t_k + dt], RK4 with
+stage-time parameters, forward-Euler α̃.
 """
 
 from __future__ import annotations
