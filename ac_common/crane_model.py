@@ -67,7 +67,24 @@ NOMINAL_PARAMETERS = CraneParameters()
 
 
 def mass_matrix(p: CraneParameters, q2: float) -> Matrix2:
-    """M(q) of Appendix A; depends on q2 only."""
+    """M(q) of Appendix A; depends on q2 only.
+
+    Parameters
+    ----------
+    p
+        The crane's parameters (true or nominal).
+    q2
+        Auxiliary boom angle [rad].
+
+    Returns
+    -------
+    Matrix2
+        (M11, M12, M21, M22) [kg·m²], row-major; M21 = M12.
+
+    References
+    ----------
+    Eq. 1 and Appendix A; EQUATIONS.md §1.
+    """
     m, m1, m2, L, l = (
         p.container_mass,
         p.main_boom_mass,
@@ -87,14 +104,50 @@ def mass_matrix(p: CraneParameters, q2: float) -> Matrix2:
 
 
 def coriolis_matrix(p: CraneParameters, q2: float, dq1: float, dq2: float) -> Matrix2:
-    """C(q̇, q) of Appendix A (a valid, non-skew-symmetric factorisation)."""
+    """C(q̇, q) of Appendix A (a valid, non-skew-symmetric factorisation).
+
+    Parameters
+    ----------
+    p
+        The crane's parameters.
+    q2
+        Auxiliary boom angle [rad].
+    dq1, dq2
+        Joint velocities [rad/s].
+
+    Returns
+    -------
+    Matrix2
+        C row-major [kg·m²/s].
+
+    References
+    ----------
+    Eq. 1 and Appendix A; EQUATIONS.md §1.
+    """
     k = p.aux_boom_length * p.main_boom_length * (2.0 * p.container_mass + p.aux_boom_mass)
     ks2 = k * math.sin(q2)
     return (ks2 * dq2, 0.5 * ks2 * dq2, -0.5 * ks2 * dq1, 0.0)
 
 
 def gravity_vector(p: CraneParameters, q1: float, q2: float) -> Vector2:
-    """G(q) of Appendix A; G = ∂V/∂q with V = gLs1(m + m1/2 + m2) − ½gl(2m + m2)sin(q1 + q2)."""
+    """G(q) of Appendix A, the gradient of `potential_energy`.
+
+    Parameters
+    ----------
+    p
+        The crane's parameters.
+    q1, q2
+        Main and auxiliary boom angles [rad].
+
+    Returns
+    -------
+    Vector2
+        (G1, G2) [N·m].
+
+    References
+    ----------
+    Eq. 1 and Appendix A; V = gLs1(m + m1/2 + m2) − ½gl(2m + m2)sin(q1 + q2), EQUATIONS.md §1.
+    """
     g = p.gravity
     # s1 s2 − c1 c2 = −cos(q1 + q2)
     aux = (
@@ -148,7 +201,28 @@ def solve2(a: Matrix2, b1: float, b2: float) -> Vector2:
 def acceleration(
     p: CraneParameters, q1: float, q2: float, dq1: float, dq2: float, u1: float, u2: float
 ) -> Vector2:
-    """q̈ = M⁻¹ (u − C q̇ − G)  (Eq. 1)."""
+    """Joint acceleration q̈ = M⁻¹ (u − C q̇ − G).
+
+    Parameters
+    ----------
+    p
+        The crane's parameters.
+    q1, q2
+        Joint angles [rad].
+    dq1, dq2
+        Joint velocities [rad/s].
+    u1, u2
+        Joint torques [N·m].
+
+    Returns
+    -------
+    Vector2
+        (q̈1, q̈2) [rad/s²].
+
+    References
+    ----------
+    Eq. 1.
+    """
     h1, h2 = bias_forces(p, q1, q2, dq1, dq2)
     return solve2(mass_matrix(p, q2), u1 - h1, u2 - h2)
 
@@ -226,8 +300,27 @@ def rk4_step(
 ) -> CraneState:
     """One classical RK4 step with u held over [t, t + dt].
 
-    The true parameters are evaluated at each stage's time (t, t + dt/2, t + dt), as the
-    issue's discretisation fixes, so every implementation of the loop agrees bit for bit.
+    Parameters
+    ----------
+    profile
+        The true parameters as a function of time [s].
+    t, dt
+        Step start and length [s]; the parameters are evaluated at each stage's time
+        (t, t + dt/2, t + dt), the discretisation every loop shares, so that every
+        implementation agrees bit for bit.
+    state
+        q, q̇ at t.
+    u1, u2
+        Joint torques held over the step [N·m].
+
+    Returns
+    -------
+    CraneState
+        q, q̇ at t + dt.
+
+    References
+    ----------
+    Eq. 1; EQUATIONS.md §6 for the Sec. 5.2 profile.
     """
     h = 0.5 * dt
     p0 = profile(t)
