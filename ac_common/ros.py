@@ -5,24 +5,36 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Any, Callable, Dict, Iterable, List, Optional
+import weakref
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
-from rclpy.parameter import Parameter
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
 
-from ac_common.parameter_spec import (ParameterSpec, ParameterValueError, check_value, is_ros_parameter,
-                                      unknown_names_message)
+from ac_common.interface import PLANT_INFO_STATUS
+from ac_common.parameter_spec import (
+    ParameterSpec,
+    ParameterValueError,
+    check_value,
+    is_ros_parameter,
+    unknown_names_message,
+)
 from ac_common.params_file import command_line_problem, rcl_message
+from ac_common.ros_arguments import command_line_overrides
 from ac_common.stop_signals import STOP, stop_requested, wait_for_acks  # noqa: F401  (for the nodes)
+from ac_common.timeline import Endpoint, PlantInfo
 
 # Every topic the nodes publish per step.  Reliable: nothing may be lost.  Transient local
 # and deep: an observer (a recorder, a test) that matches late, or falls behind, still
@@ -51,20 +63,34 @@ STREAM_QOS_OVERRIDES = QoSOverridingOptions.with_default_policies()
 
 def fresh(profile: QoSProfile) -> QoSProfile:
     """A copy of a shared profile: rclpy writes QoS overrides into the object it is given."""
-    return QoSProfile(history=profile.history, depth=profile.depth, reliability=profile.reliability,
-                      durability=profile.durability)
+    return QoSProfile(
+        history=profile.history,
+        depth=profile.depth,
+        reliability=profile.reliability,
+        durability=profile.durability,
+    )
+
 
 # /diagnostics follows the ROS convention (diagnostic_updater): reliable, volatile.
-DIAGNOSTICS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
+DIAGNOSTICS_QOS = QoSProfile(
+    depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+)
 
 # /ac/plant_info: sent once per run; a peer (or recorder) that matches later still gets it.
-PLANT_INFO_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PLANT_INFO_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 # Realtime: the loop's nodes take the newest input only; what they did not take in time is
 # dropped by the queue (and counted from the gaps in the stamps), never worked through.
-REALTIME_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.VOLATILE)
+REALTIME_INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 # Realtime: the history depth of every topic the nodes publish per step (1 s at 1 kHz).
 # With LOOP_QOS's 10000 samples one late, slow observer makes a publish() block for
 # 0.3 s (Fast DDS serving it the history); at 1000 or less it stays within 2 ms.  Lockstep,
@@ -100,20 +126,36 @@ def descriptor_for(spec: ParameterSpec) -> ParameterDescriptor:
         description = f'{description} ({len(d)} values, each in [{spec.low:g}, {spec.high:g}])'
     elif isinstance(d, int):
         return ParameterDescriptor(
-            name=spec.name, type=ParameterType.PARAMETER_INTEGER, description=description,
+            name=spec.name,
+            type=ParameterType.PARAMETER_INTEGER,
+            description=description,
             read_only=spec.read_only,
-            integer_range=[IntegerRange(from_value=int(max(spec.low, -2**63)),
-                                        to_value=int(min(spec.high, 2**63 - 1)), step=1)])
+            integer_range=[
+                IntegerRange(
+                    from_value=int(max(spec.low, -(2**63))),
+                    to_value=int(min(spec.high, 2**63 - 1)),
+                    step=1,
+                )
+            ],
+        )
     else:
         # dynamic_typing lets a wrong type (`duration:=abc`) reach check_value, which says
         # why it is refused; an integer never gets here as one (`_as_declared_type`).
         return ParameterDescriptor(
-            name=spec.name, type=ParameterType.PARAMETER_DOUBLE, description=description,
-            read_only=spec.read_only, floating_point_range=_range(spec.low, spec.high),
-            dynamic_typing=True)
-    return ParameterDescriptor(name=spec.name, type=ptype, description=description,
-                               read_only=spec.read_only,
-                               dynamic_typing=ptype == ParameterType.PARAMETER_DOUBLE_ARRAY)
+            name=spec.name,
+            type=ParameterType.PARAMETER_DOUBLE,
+            description=description,
+            read_only=spec.read_only,
+            floating_point_range=_range(spec.low, spec.high),
+            dynamic_typing=True,
+        )
+    return ParameterDescriptor(
+        name=spec.name,
+        type=ptype,
+        description=description,
+        read_only=spec.read_only,
+        dynamic_typing=ptype == ParameterType.PARAMETER_DOUBLE_ARRAY,
+    )
 
 
 def _ros_default(value: Any) -> Any:
@@ -124,36 +166,98 @@ def _ros_default(value: Any) -> Any:
     return value
 
 
-def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> Dict[str, Any]:
+# The command line each context was initialised with (rclpy keeps it without a getter).
+_INIT_ARGS: 'weakref.WeakKeyDictionary[Any, List[str]]' = weakref.WeakKeyDictionary()
+SIM_TIME = 'use_sim_time'
+
+
+def init_context(args: Optional[Sequence[str]] = None, context=None, **kwargs) -> None:
+    """rclpy.init, remembering `args` so that nodes on `context` can read their overrides."""
+    rclpy.init(args=args, context=context, **kwargs)
+    remember_arguments(context, args)
+
+
+def remember_arguments(context, args: Optional[Sequence[str]]) -> None:
+    """Record the command line `context` was initialised with (None: sys.argv, as rclpy)."""
+    key = context if context is not None else rclpy.get_default_context()
+    _INIT_ARGS[key] = list(sys.argv if args is None else args)
+
+
+def _command_line(context) -> List[str]:
+    """The recorded command line of `context`; sys.argv, what rclpy.init(args=None) reads."""
+    key = context if context is not None else rclpy.get_default_context()
+    return list(_INIT_ARGS.get(key, sys.argv))
+
+
+def user_overrides(node_name: str, node_kwargs: Mapping[str, Any]) -> Dict[str, Any]:
+    """{name: value} the user sets for a node built with `node_kwargs`, from public data.
+
+    In rclpy's order of precedence: the context's command line (unless
+    `use_global_arguments` is false), the node's `cli_args`, then `parameter_overrides`.
+    """
+    argv: List[str] = []
+    if node_kwargs.get('use_global_arguments', True):
+        argv += _command_line(node_kwargs.get('context'))
+    argv += list(node_kwargs.get('cli_args') or [])
+    values = command_line_overrides(argv, node_name)
+    values.update({p.name: p.value for p in node_kwargs.get('parameter_overrides') or []})
+    return values
+
+
+def with_sim_time_default(node_name: str, node_kwargs: Mapping[str, Any]) -> Dict[str, Any]:
+    """`node_kwargs` with use_sim_time true unless the user set it (`-p use_sim_time:=false`).
+
+    The loop's time is the plant's /clock, so true is the default even for a bare
+    `ros2 run`; a params file, `-p` or `parameter_overrides` still decide.
+    """
+    kwargs = dict(node_kwargs)
+    if SIM_TIME not in user_overrides(node_name, kwargs):
+        kwargs['parameter_overrides'] = list(kwargs.get('parameter_overrides') or []) + [
+            Parameter(SIM_TIME, value=True)
+        ]
+    return kwargs
+
+
+def declare_parameters(
+    node: Node, specs: Iterable[ParameterSpec], overrides: Optional[Mapping[str, Any]] = None
+) -> Dict[str, Any]:
     """Declare every spec on `node` and return the checked values by name.
 
     A double stays a double: an integer given for a double (or double array) parameter,
     at start-up or later (`ros2 param set … kappa 1`), is stored as a float.  Overrides
     of names the node does not declare are logged as a warning, each with its closest
     known name.  Raises StartupError naming the parameter and the rule it breaks.
+
+    `overrides` is what `user_overrides` gives for the node's kwargs; without it the
+    command line is read, and any other override rclpy applies as it is.
     """
     specs = list(specs)
-    overrides = _parameter_overrides(node)
+    if overrides is None:
+        overrides = user_overrides(node.get_name(), {'context': node.context})
     values: Dict[str, Any] = {}
     for spec in specs:
         try:
-            value = overrides[spec.name].value if spec.name in overrides else _ros_default(spec.default)
-            param = node.declare_parameter(spec.name, _as_declared_type(spec, value), descriptor_for(spec),
-                                           ignore_override=True)  # the override is `value` already
+            known = spec.name in overrides
+            value = overrides[spec.name] if known else _ros_default(spec.default)
+            param = node.declare_parameter(
+                spec.name,
+                _as_declared_type(spec, value),
+                descriptor_for(spec),
+                ignore_override=known,
+            )  # the override is `value` already
             values[spec.name] = check_value(spec, _python_value(param.value))
         except ParameterValueError as exc:
             raise StartupError(str(exc)) from None
-        except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
-                TypeError) as exc:
+        except (
+            InvalidParameterValueException,
+            InvalidParameterTypeException,
+            ParameterException,
+            TypeError,
+        ) as exc:
             raise StartupError(f'parameter {spec.name!r}: {exc}') from None
     node.add_pre_set_parameters_callback(_doubles_stay_doubles(specs))
     _warn_unknown_overrides(node, specs, overrides)
     return values
-
-
-def _parameter_overrides(node: Node) -> Dict[str, Parameter]:
-    # rclpy keeps the overrides (params files, -p, parameter_overrides=) without a public getter.
-    return dict(getattr(node, '_parameter_overrides', {}))
 
 
 def _is_integer(value: Any) -> bool:
@@ -169,14 +273,22 @@ def _as_declared_type(spec: ParameterSpec, value: Any) -> Any:
     """
     if isinstance(spec.default, float) and _is_integer(value):
         return float(value)
-    if isinstance(spec.default, tuple) and not isinstance(value, (str, bytes)) and hasattr(value, '__len__'):
+    if (
+        isinstance(spec.default, tuple)
+        and not isinstance(value, (str, bytes))
+        and hasattr(value, '__len__')
+    ):
         items = list(value)
-        if any(_is_integer(v) for v in items) and all(_is_integer(v) or isinstance(v, float) for v in items):
+        if any(_is_integer(v) for v in items) and all(
+            _is_integer(v) or isinstance(v, float) for v in items
+        ):
             return [float(v) for v in items]
     return value
 
 
-def _doubles_stay_doubles(specs: List[ParameterSpec]) -> Callable[[List[Parameter]], List[Parameter]]:
+def _doubles_stay_doubles(
+    specs: List[ParameterSpec],
+) -> Callable[[List[Parameter]], List[Parameter]]:
     """A pre-set callback: the set request with integers for double parameters made floats."""
     by_name = {s.name: s for s in specs}
 
@@ -187,16 +299,25 @@ def _doubles_stay_doubles(specs: List[ParameterSpec]) -> Callable[[List[Paramete
             value = p.value if spec is None else _as_declared_type(spec, p.value)
             out.append(p if value is p.value else Parameter(p.name, value=value))
         return out
+
     return convert
 
 
-def _warn_unknown_overrides(node: Node, specs: List[ParameterSpec], overrides: Dict[str, Parameter]) -> None:
+def _warn_unknown_overrides(
+    node: Node, specs: List[ParameterSpec], overrides: Mapping[str, Any]
+) -> None:
     """One warning for the overrides no spec (nor rclpy itself) declares: a typo, most likely."""
-    unknown = sorted(name for name in overrides
-                     if not (is_ros_parameter(name) or node.has_parameter(name)))
+    unknown = sorted(
+        name for name in overrides if not (is_ros_parameter(name) or node.has_parameter(name))
+    )
     if unknown:
-        node.get_logger().warning(unknown_names_message(
-            unknown, [s.name for s in specs], prefix='ignoring the override of unknown parameter'))
+        node.get_logger().warning(
+            unknown_names_message(
+                unknown,
+                [s.name for s in specs],
+                prefix='ignoring the override of unknown parameter',
+            )
+        )
 
 
 def _python_value(value: Any) -> Any:
@@ -225,7 +346,9 @@ def make_executor():
 
 FINISH_TIMEOUT_SEC = 2.0  # the node's final wait (acknowledgements) after a normal end
 EXIT_BUDGET_SEC = 2.0  # a node exits within this of the first SIGINT/SIGTERM
-EXIT_MARGIN_SEC = 1.5  # of that budget, kept for leaving spin_once, destroy_node and exit (slow when loaded)
+EXIT_MARGIN_SEC = (
+    1.5  # of that budget, kept for leaving spin_once, destroy_node and exit (slow when loaded)
+)
 SPIN_SLICE_SEC = 0.1  # a signal is acted on within one slice (or one callback)
 
 
@@ -236,7 +359,7 @@ def _startup_logger():
 def _init(args) -> Optional[str]:
     """rclpy.init with our signal handling; the reason it failed, in one line, or None."""
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        init_context(args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl's RCLError lives in a private module; any failure is fatal here
         return rcl_message(str(exc))
     return None
@@ -276,9 +399,12 @@ def _close(node: Node) -> None:
     node.destroy_node()
 
 
-def run_node(node_factory: Callable[[], Node], args=None,
-             done: Optional[Callable[[Node], bool]] = None,
-             failed: Optional[Callable[[Node], bool]] = None) -> int:
+def run_node(
+    node_factory: Callable[[], Node],
+    args=None,
+    done: Optional[Callable[[Node], bool]] = None,
+    failed: Optional[Callable[[Node], bool]] = None,
+) -> int:
     """The Jazzy main(): init, build, spin until a signal (or `done(node)`), clean up.
 
     A bad `--params-file` or a StartupError (invalid parameter) is logged in one line and
@@ -313,3 +439,35 @@ def run_node(node_factory: Callable[[], Node], args=None,
             _close(node)
         STOP.ignore()  # nothing is left to stop: a late signal must not kill the exit
         rclpy.try_shutdown()
+
+
+def plant_info_from(msg) -> PlantInfo:
+    """The PlantInfo of an /ac/plant_info DiagnosticArray; ValueError saying what is wrong."""
+    status = next((s for s in msg.status if s.name == PLANT_INFO_STATUS), None)
+    if status is None:
+        raise ValueError(f'no status named {PLANT_INFO_STATUS!r}')
+    return PlantInfo.from_values((kv.key, kv.value) for kv in status.values)
+
+
+def publisher_endpoints(node: Node, topics: Iterable[str]) -> Dict[str, List[Endpoint]]:
+    """{topic: [(namespace, name, gid)]} of the live publishers, for `timeline.second_plant`."""
+    return {
+        topic: [
+            (i.node_namespace, i.node_name, i.endpoint_gid)
+            for i in node.get_publishers_info_by_topic(topic)
+        ]
+        for topic in topics
+    }
+
+
+def shortened_publisher(node: Node, pub, msg_type, topic: str, depth: int):
+    """`pub` again with at most `depth` samples of history (its other policies kept).
+
+    Depth is not matched between peers, so subscribed readers match the new publisher.
+    """
+    qos = fresh(pub.qos_profile)
+    if qos.depth <= depth:
+        return pub
+    qos.depth = depth
+    node.destroy_publisher(pub)
+    return node.create_publisher(msg_type, topic, qos)

@@ -1,19 +1,8 @@
 """The ADCBC control law (paper Eqs. 10–34), no ROS import.
 
-From the time, the measured joint state, the reference and the adaptive gain α̃ it
-returns the effort u (Eq. 30), dα̃/dt (Eq. 34) and every inner quantity, so a node can
-publish them and a test can check them.
-
-Units are SI (radians) throughout: the paper's gains (κ = 0.1, k1 = 0.1, k2 = 1) give
-absurd inputs when the law is run in degrees.  Defaults for the values the paper does not
-give (ξ, φ, Q, α̃(0)) are the ones EQUATIONS.md §5 reports as reproducing the paper's
-figures: ξ = 5 keeps the error inside the bound (ξ ≤ 1 leaves it near 40 s), φ = 0.01
-avoids chattering in τ3, Q = I, α̃(0) = 0.1 each.
-
-Structure, shared with the baseline controllers: a *transform* maps the tracking error to
-the coordinates the servo constraint ẋ + ξx = 0 acts on (the diffeomorphism of Eq. 10 for
-ADCBC, the identity for ACBC); `constraint_based_effort` then builds τ1, τ2, τ3 on the
-nominal model in those coordinates.
+`diffeomorphism` maps the error (Eq. 10), `constraint_based_effort` builds u (Eqs. 21–34)
+and `AdaptiveController` advances α̃ between stamps.  SI units; design notes in
+docs/notes_controller.md.
 """
 
 from __future__ import annotations
@@ -22,12 +11,10 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
-from ac_controller.performance_bound import PerformanceBound
-from ac_common.crane_model import CraneParameters, NOMINAL_PARAMETERS, bias_forces, mass_matrix
+from ac_common.crane_model import NOMINAL_PARAMETERS, CraneParameters, bias_forces, mass_matrix
 from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
-from ac_common.types import ReferenceSample
-from ac_common.types import Vector2, Vector3
-
+from ac_common.types import ReferenceSample, Vector2, Vector3
+from ac_controller.performance_bound import PerformanceBound
 
 # |e/ϑ| is clamped to this below 1 so artanh stays finite when a disturbance pushes the
 # error onto the bound (the law then reports inside_bound = False).
@@ -48,9 +35,11 @@ def check_decay_step(decay: float, dt: float, dt_name: str = 'dt') -> None:
     """
     if not decay * dt < 1.0:
         raise ValueError(
-            f"parameter 'adaptation_decay' (k2) = {decay!r} with {dt_name} = {dt!r} s gives k2·dt = "
-            f"{decay * dt:.6g}: the Euler step of α̃ (Eq. 34) needs k2·dt < 1, or α̃ can become negative; "
-            f"use adaptation_decay < {1.0 / dt:.6g}")
+            f"parameter 'adaptation_decay' (k2) = {decay!r} with {dt_name} = {dt!r} s "
+            f"gives k2·dt = {decay * dt:.6g}: the Euler step of α̃ (Eq. 34) needs k2·dt < 1, "
+            f"or α̃ can become negative; "
+            f"use adaptation_decay < {1.0 / dt:.6g}"
+        )
 
 
 @dataclass(frozen=True)
@@ -69,6 +58,7 @@ class ControllerGains:
         def positive(name: str, value: float) -> None:
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name} must be a positive finite number, got {value!r}')
+
         for i, xi in enumerate(self.servo_gain):
             positive(f'servo_gain[{i}] (ξ)', xi)
         positive('kappa (κ)', self.kappa)
@@ -83,7 +73,9 @@ class ControllerGains:
         # Q > 0 in the paper's sense: its symmetric part is positive definite.
         sym = 0.5 * (q12 + q21)
         if not (q11 > 0.0 and q11 * q22 - sym * sym > 0.0):
-            raise ValueError(f'weight_matrix (Q) must be positive definite, got {self.weight_matrix!r}')
+            raise ValueError(
+                f'weight_matrix (Q) must be positive definite, got {self.weight_matrix!r}'
+            )
 
     def weight_inverse(self) -> Tuple[float, float, float, float]:
         q11, q12, q21, q22 = self.weight_matrix
@@ -108,8 +100,9 @@ class Transformed:
     inside_bound: bool
 
 
-def diffeomorphism(t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
-                   bound: PerformanceBound) -> Transformed:
+def diffeomorphism(
+    t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, bound: PerformanceBound
+) -> Transformed:
     """Eqs. 10–13: x = artanh(e/ϑ), ẋ = (ė − ϑ̇e/ϑ)/(ϑs), s = 1 − tanh²x.
 
     tanh x = e/ϑ exactly, so no tanh is evaluated.  q̈ = ϑ s ẍ + a with
@@ -129,8 +122,15 @@ def diffeomorphism(t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
     dx2 = (dq[1] - dp2 - dv2 * r2) / d2
     a1 = ddv1 * r1 + ddp1 + (2.0 * dv1 * dx1 - 2.0 * v1 * dx1 * dx1 * r1) * s1
     a2 = ddv2 * r2 + ddp2 + (2.0 * dv2 * dx2 - 2.0 * v2 * dx2 * dx2 * r2) * s2
-    return Transformed((math.atanh(r1), math.atanh(r2)), (dx1, dx2), (d1, d2), (a1, a2),
-                       (e1, e2), (v1, v2), inside)
+    return Transformed(
+        (math.atanh(r1), math.atanh(r2)),
+        (dx1, dx2),
+        (d1, d2),
+        (a1, a2),
+        (e1, e2),
+        (v1, v2),
+        inside,
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,10 +156,16 @@ class ControlOutput:
         return 1.0 - max(abs(tr.error[0]) / tr.bound[0], abs(tr.error[1]) / tr.bound[1])
 
 
-def constraint_based_effort(tr: Transformed, q: Vector2, dq: Vector2, alpha: Vector3,
-                            model: CraneParameters, gains: ControllerGains,
-                            q_inverse: Tuple[float, float, float, float],
-                            robust: bool = True) -> ControlOutput:
+def constraint_based_effort(
+    tr: Transformed,
+    q: Vector2,
+    dq: Vector2,
+    alpha: Vector3,
+    model: CraneParameters,
+    gains: ControllerGains,
+    q_inverse: Tuple[float, float, float, float],
+    robust: bool = True,
+) -> ControlOutput:
     """τ1 (Eq. 21), τ2 (Eq. 23), τ3 (Eqs. 28–33) and dα̃/dt (Eq. 34) on the nominal model.
 
     With robust=False, τ3 and the adaptation are left out (plain CBC).
@@ -191,8 +197,17 @@ def constraint_based_effort(tr: Transformed, q: Vector2, dq: Vector2, alpha: Vec
     tau2 = (-kappa * (w11 * eps1 + w12 * eps2), -kappa * (w21 * eps1 + w22 * eps2))  # Eq. 23
 
     if not robust:
-        return ControlOutput((tau1[0] + tau2[0], tau1[1] + tau2[1]), (0.0, 0.0, 0.0), tr,
-                             (eps1, eps2), 0.0, 0.0, tau1, tau2, (0.0, 0.0))
+        return ControlOutput(
+            (tau1[0] + tau2[0], tau1[1] + tau2[1]),
+            (0.0, 0.0, 0.0),
+            tr,
+            (eps1, eps2),
+            0.0,
+            0.0,
+            tau1,
+            tau2,
+            (0.0, 0.0),
+        )
 
     # Z̃ (Eq. 28); a product, not ** 2, which raises OverflowError instead of giving inf
     zt1 = math.hypot(dx1, dx2) + 1.0
@@ -208,9 +223,11 @@ def constraint_based_effort(tr: Transformed, q: Vector2, dq: Vector2, alpha: Vec
 
     eps_norm = math.hypot(eps1, eps2)
     k1, k2 = gains.adaptation_gain, gains.adaptation_decay
-    alpha_rate = (k1 * zt1 * eps_norm - k2 * alpha[0],  # Eq. 34
-                  k1 * zt2 * eps_norm - k2 * alpha[1],
-                  k1 * eps_norm - k2 * alpha[2])
+    alpha_rate = (
+        k1 * zt1 * eps_norm - k2 * alpha[0],  # Eq. 34
+        k1 * zt2 * eps_norm - k2 * alpha[1],
+        k1 * eps_norm - k2 * alpha[2],
+    )
     effort = (tau1[0] + tau2[0] + tau3[0], tau1[1] + tau2[1] + tau3[1])  # Eq. 30
     return ControlOutput(effort, alpha_rate, tr, (eps1, eps2), z, eta, tau1, tau2, tau3)
 
@@ -224,9 +241,12 @@ class LawBase:
     (laws without adaptation return dα̃/dt = 0, so α̃ just stays there).
     """
 
-    def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
-                 bound: PerformanceBound = PerformanceBound(),
-                 gains: ControllerGains = ControllerGains()):
+    def __init__(
+        self,
+        model: CraneParameters = NOMINAL_PARAMETERS,
+        bound: PerformanceBound = PerformanceBound(),
+        gains: ControllerGains = ControllerGains(),
+    ):
         model.validate()
         bound.validate()
         gains.validate()
@@ -236,6 +256,17 @@ class LawBase:
 
     # Whether the law advances α̃ (Eq. 34); only then does k2·dt < 1 matter.
     adaptive = False
+
+    def retune(self, gains: ControllerGains) -> None:
+        """Use `gains` from the next evaluation on (the `ControlLaw` protocol).
+
+        Parameters
+        ----------
+        gains
+            The new constraint-based gains; ValueError naming the gain if one is invalid.
+        """
+        gains.validate()
+        self.gains = gains
 
 
 class ConstraintBasedLaw(LawBase):
@@ -248,21 +279,30 @@ class ConstraintBasedLaw(LawBase):
     transform = staticmethod(diffeomorphism)
     robust = True
 
-    def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
-                 bound: PerformanceBound = PerformanceBound(),
-                 gains: ControllerGains = ControllerGains()):
+    def __init__(
+        self,
+        model: CraneParameters = NOMINAL_PARAMETERS,
+        bound: PerformanceBound = PerformanceBound(),
+        gains: ControllerGains = ControllerGains(),
+    ):
         super().__init__(model, bound, gains)
         self._q_inverse = gains.weight_inverse()
+
+    def retune(self, gains: ControllerGains) -> None:
+        super().retune(gains)
+        self._q_inverse = gains.weight_inverse()  # Q⁻¹ of Eqs. 23, 31
 
     @property
     def adaptive(self) -> bool:
         return self.robust
 
-    def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
-                 alpha: Vector3) -> ControlOutput:
+    def __call__(
+        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
+    ) -> ControlOutput:
         tr = self.transform(t, q, dq, ref, self.bound)
-        return constraint_based_effort(tr, q, dq, alpha, self.model, self.gains, self._q_inverse,
-                                       robust=self.robust)
+        return constraint_based_effort(
+            tr, q, dq, alpha, self.model, self.gains, self._q_inverse, robust=self.robust
+        )
 
 
 class AdcbcLaw(ConstraintBasedLaw):
@@ -300,14 +340,38 @@ class AdaptiveController:
 
     def check_law(self, law) -> None:
         """ValueError if `law` breaks k2·dt < 1 for the last gap seen (for a retune)."""
-        if getattr(law, 'adaptive', False) and self.last_gap is not None:
-            check_decay_step(law.gains.adaptation_decay, self.last_gap, 'the step between answered stamps')
+        if getattr(law, 'adaptive', False):
+            self.check_gains(law.gains)
 
-    def update(self, stamp_ns: int, q: Vector2, dq: Vector2, ref: ReferenceSample) -> ControlOutput:
+    def check_gains(self, gains: ControllerGains) -> None:
+        """ValueError if the law with `gains` would break k2·dt < 1 for the last gap seen."""
+        if getattr(self.law, 'adaptive', False) and self.last_gap is not None:
+            check_decay_step(
+                gains.adaptation_decay, self.last_gap, 'the step between answered stamps'
+            )
+
+    def retune(self, gains: ControllerGains) -> None:
+        """Swap the law's gains; α̃, the stamps and the fall-back state carry on.
+
+        Parameters
+        ----------
+        gains
+            The new gains; ValueError (naming the gain) if invalid or if k2·dt ≥ 1 for
+            the last gap between answered stamps (Eq. 34).
+        """
+        gains.validate()
+        self.check_gains(gains)
+        self.law.retune(gains)
+
+    def update(
+        self, stamp_ns: int, q: Vector2, dq: Vector2, ref: ReferenceSample
+    ) -> ControlOutput:
         """The law at stamp_ns; stamps must increase (ValueError otherwise)."""
         if self._last_stamp_ns is not None:
             if stamp_ns <= self._last_stamp_ns:
-                raise ValueError(f'stamp {stamp_ns} ns is not after the last one ({self._last_stamp_ns} ns)')
+                raise ValueError(
+                    f'stamp {stamp_ns} ns is not after the last one ({self._last_stamp_ns} ns)'
+                )
             self._advance((stamp_ns - self._last_stamp_ns) / NANOSECONDS_PER_SECOND)
         law = self.law
         out = law(stamp_seconds(stamp_ns), q, dq, ref, self.alpha)
@@ -321,8 +385,10 @@ class AdaptiveController:
         self.last_gap = dt
         if self._last_decay * dt >= 1.0:
             self.decay_rule_steps += 1
-            self._decay_rule_event = (f'adaptation_decay k2 = {self._last_decay!r} over a step of {dt!r} s: '
-                                      f'k2·dt = {self._last_decay * dt:.6g} ≥ 1')
+            self._decay_rule_event = (
+                f'adaptation_decay k2 = {self._last_decay!r} over a step of {dt!r} s: '
+                f'k2·dt = {self._last_decay * dt:.6g} ≥ 1'
+            )
         a, r = self.alpha, self._last_rate
         a0, a1, a2 = a[0] + dt * r[0], a[1] + dt * r[1], a[2] + dt * r[2]
         if a0 < ALPHA_FLOOR or a1 < ALPHA_FLOOR or a2 < ALPHA_FLOOR:
@@ -342,4 +408,6 @@ class AdaptiveController:
             parts.append(f'{rule} steps broke k2·dt < 1 ({self._decay_rule_event})')
         if floor:
             parts.append(f'α̃ held at its floor {ALPHA_FLOOR:g} on {floor} steps')
-        return 'α̃ (Eq. 34): ' + '; '.join(parts) + " since the last report; lower 'adaptation_decay'"
+        return (
+            'α̃ (Eq. 34): ' + '; '.join(parts) + " since the last report; lower 'adaptation_decay'"
+        )

@@ -15,8 +15,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def assumption_w(true_mass: np.ndarray, nominal_mass: np.ndarray, scale: np.ndarray,
-                 weight: np.ndarray = np.eye(2)) -> np.ndarray:
+def assumption_w(
+    true_mass: np.ndarray,
+    nominal_mass: np.ndarray,
+    scale: np.ndarray,
+    weight: np.ndarray = np.eye(2),
+) -> np.ndarray:
     """W per step.
 
     true_mass, nominal_mass: (n, 2, 2) M and Mᴺ at each step's q; scale: (n, 2) the d of

@@ -44,14 +44,22 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
-from ac_controller.adcbc import (ConstraintBasedLaw, ControlOutput, ControllerGains, LawBase,
-                                 Transformed)
-from ac_common.types import Vector2, Vector3
+from ac_common.crane_model import (
+    NOMINAL_PARAMETERS,
+    CraneParameters,
+    bias_forces,
+    gravity_vector,
+    mass_matrix,
+)
+from ac_common.types import Matrix2, ReferenceSample, Vector2, Vector3
+from ac_controller.adcbc import (
+    ConstraintBasedLaw,
+    ControllerGains,
+    ControlOutput,
+    LawBase,
+    Transformed,
+)
 from ac_controller.performance_bound import PerformanceBound
-from ac_common.crane_model import (CraneParameters, NOMINAL_PARAMETERS, bias_forces,
-                                   gravity_vector, mass_matrix)
-from ac_common.types import Matrix2
-from ac_common.types import ReferenceSample
 
 Vector4 = Tuple[float, float, float, float]
 
@@ -76,8 +84,9 @@ def _start_inertia() -> Vector2:
 _START_INERTIA = _start_inertia()
 
 
-def identity_transform(t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
-                       bound: PerformanceBound) -> Transformed:
+def identity_transform(
+    t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, bound: PerformanceBound
+) -> Transformed:
     """The servo constraint on e = q − P itself: x = e, ẋ = ė, d = (1, 1), a = P̈.
 
     Then Θ = M (Eq. 15 with diag(d) = I) and q̈ = ẍ + P̈.  The bound is only evaluated for the
@@ -87,11 +96,19 @@ def identity_transform(t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
     (v1, v2), _, _ = bound.evaluate(t)
     e1, e2 = q[0] - ref.position[0], q[1] - ref.position[1]
     de1, de2 = dq[0] - ref.velocity[0], dq[1] - ref.velocity[1]
-    return Transformed((e1, e2), (de1, de2), (1.0, 1.0), ref.acceleration, (e1, e2), (v1, v2),
-                       abs(e1) < v1 and abs(e2) < v2)
+    return Transformed(
+        (e1, e2),
+        (de1, de2),
+        (1.0, 1.0),
+        ref.acceleration,
+        (e1, e2),
+        (v1, v2),
+        abs(e1) < v1 and abs(e2) < v2,
+    )
 
 
 # --- the constraint-based baselines -----------------------------------------------------
+
 
 class AcbcLaw(ConstraintBasedLaw):
     """Conventional adaptive CBC (Sec. 5.2, [28–30]): Eqs. 16–34 with x = e, no diffeomorphism.
@@ -122,15 +139,20 @@ class CbcLaw(ConstraintBasedLaw):
 
 # --- the laws that are not constraint-based ---------------------------------------------
 
+
 def servo_residual(tr: Transformed, servo_gain: Vector2) -> Vector2:
     """ė + ξe: how far the motion is from the servo constraint of Eq. 16 applied to e."""
     return (tr.dx[0] + servo_gain[0] * tr.x[0], tr.dx[1] + servo_gain[1] * tr.x[1])
 
 
-def fixed_gain_output(tr: Transformed, feedforward: Vector2, feedback: Vector2, switching: Vector2,
-                      epsilon: Vector2) -> ControlOutput:
+def fixed_gain_output(
+    tr: Transformed, feedforward: Vector2, feedback: Vector2, switching: Vector2, epsilon: Vector2
+) -> ControlOutput:
     """A ControlOutput of a non-adaptive law: u = τ1 + τ2 + τ3, dα̃/dt = 0, Z = η = 0."""
-    effort = (feedforward[0] + feedback[0] + switching[0], feedforward[1] + feedback[1] + switching[1])
+    effort = (
+        feedforward[0] + feedback[0] + switching[0],
+        feedforward[1] + feedback[1] + switching[1],
+    )
     return ControlOutput(effort, ZERO3, tr, epsilon, 0.0, 0.0, feedforward, feedback, switching)
 
 
@@ -148,7 +170,7 @@ class PdGains:
     (module docstring), to three digits.
     """
 
-    stiffness: Vector2 = tuple(_three_digits(m * DESIGN_FREQUENCY ** 2) for m in _START_INERTIA)
+    stiffness: Vector2 = tuple(_three_digits(m * DESIGN_FREQUENCY**2) for m in _START_INERTIA)
     damping: Vector2 = tuple(_three_digits(2.0 * m * DESIGN_FREQUENCY) for m in _START_INERTIA)
 
     def validate(self) -> None:
@@ -165,21 +187,31 @@ class PdGravityLaw(LawBase):
     mechanism that knows ϑ.  τ1 = Gᴺ(q), τ2 = −Kp e − Kd ė, τ3 = 0, ε = ė + ξe.
     """
 
-    def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
-                 bound: PerformanceBound = PerformanceBound(),
-                 gains: ControllerGains = ControllerGains(), pd: PdGains = PdGains()):
+    def __init__(
+        self,
+        model: CraneParameters = NOMINAL_PARAMETERS,
+        bound: PerformanceBound = PerformanceBound(),
+        gains: ControllerGains = ControllerGains(),
+        pd: PdGains = PdGains(),
+    ):
         super().__init__(model, bound, gains)
         pd.validate()
         self.pd = pd
 
-    def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
-                 alpha: Vector3) -> ControlOutput:
+    def __call__(
+        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
+    ) -> ControlOutput:
         tr = identity_transform(t, q, dq, ref, self.bound)
         (kp1, kp2), (kd1, kd2) = self.pd.stiffness, self.pd.damping
         (e1, e2), (de1, de2) = tr.x, tr.dx
         feedback = (-kp1 * e1 - kd1 * de1, -kp2 * e2 - kd2 * de2)
-        return fixed_gain_output(tr, gravity_vector(self.model, q[0], q[1]), feedback, ZERO2,
-                                 servo_residual(tr, self.gains.servo_gain))
+        return fixed_gain_output(
+            tr,
+            gravity_vector(self.model, q[0], q[1]),
+            feedback,
+            ZERO2,
+            servo_residual(tr, self.gains.servo_gain),
+        )
 
 
 @dataclass(frozen=True)
@@ -202,12 +234,14 @@ class SmcGains:
 
 
 def sign(value: float) -> float:
-    """sign(s) ∈ {−1, 0, 1}: the discontinuous switch (no boundary layer, on purpose)."""
+    """Return −1, 0 or 1: the discontinuous switch (no boundary layer, on purpose)."""
     return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)
 
 
 class SlidingModeLaw(LawBase):
-    """Sliding-mode control with a sign function, the paper's chattering reference (Sec. 5.1, [23]).
+    """Sliding-mode control with a sign function: the paper's chattering reference.
+
+    Sec. 5.1, [23]:
 
         s = ė + Λe,   u = Mᴺ(P̈ − Λė) + Cᴺ q̇ + Gᴺ − Mᴺ K sign(s)
 
@@ -221,15 +255,20 @@ class SlidingModeLaw(LawBase):
     τ1 = Mᴺ P̈ + Cᴺ q̇ + Gᴺ, τ2 = −Mᴺ Λ ė, τ3 = −Mᴺ K sign(s), ε = s.
     """
 
-    def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
-                 bound: PerformanceBound = PerformanceBound(),
-                 gains: ControllerGains = ControllerGains(), smc: SmcGains = SmcGains()):
+    def __init__(
+        self,
+        model: CraneParameters = NOMINAL_PARAMETERS,
+        bound: PerformanceBound = PerformanceBound(),
+        gains: ControllerGains = ControllerGains(),
+        smc: SmcGains = SmcGains(),
+    ):
         super().__init__(model, bound, gains)
         smc.validate()
         self.smc = smc
 
-    def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
-                 alpha: Vector3) -> ControlOutput:
+    def __call__(
+        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
+    ) -> ControlOutput:
         tr = identity_transform(t, q, dq, ref, self.bound)
         (lam1, lam2), (k1, k2) = self.smc.surface_gain, self.smc.switching_gain
         (e1, e2), (de1, de2) = tr.x, tr.dx
@@ -247,11 +286,23 @@ class SlidingModeLaw(LawBase):
 
 # --- LQR --------------------------------------------------------------------------------
 
+
 def gravity_jacobian(p: CraneParameters, q1: float, q2: float) -> Matrix2:
     """∂G/∂q, the Hessian of V = gLs1(m + m1/2 + m2) − ½gl(2m + m2)sin(q1 + q2) (symmetric)."""
     g = p.gravity
-    aux = 0.5 * g * p.aux_boom_length * (2.0 * p.container_mass + p.aux_boom_mass) * math.sin(q1 + q2)
-    main = -g * p.main_boom_length * math.sin(q1) * (p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass)
+    aux = (
+        0.5
+        * g
+        * p.aux_boom_length
+        * (2.0 * p.container_mass + p.aux_boom_mass)
+        * math.sin(q1 + q2)
+    )
+    main = (
+        -g
+        * p.main_boom_length
+        * math.sin(q1)
+        * (p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass)
+    )
     return (main + aux, aux, aux, aux)
 
 
@@ -262,7 +313,7 @@ def _lqr_defaults() -> Tuple[Vector4, Vector2]:
     = [Mω², 2Mω]: the PD defaults.  The coupling and ∂G/∂q shift the gains a little.
     """
     w = DESIGN_FREQUENCY
-    state = (1.0, 1.0, 2.0 / w ** 2, 2.0 / w ** 2)
+    state = (1.0, 1.0, 2.0 / w**2, 2.0 / w**2)
     return state, tuple(_three_digits(1.0 / (m * w * w) ** 2) for m in _START_INERTIA)
 
 
@@ -282,7 +333,9 @@ class LqrWeights:
     def validate(self) -> None:
         for i, v in enumerate(self.state_weight):
             if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f'lqr_state_weight[{i}] (Q) must be a finite number ≥ 0, got {v!r}')
+                raise ValueError(
+                    f'lqr_state_weight[{i}] (Q) must be a finite number ≥ 0, got {v!r}'
+                )
         _positive_pair('lqr_input_weight', 'R', self.input_weight)
         for i, v in enumerate(self.linearization):
             if not math.isfinite(v):
@@ -295,6 +348,7 @@ def linearized_model(model: CraneParameters, q_lin: Vector2):
     The Coriolis term is quadratic in q̇ and drops out at rest.  numpy arrays (construction only).
     """
     import numpy as np
+
     m = np.array(mass_matrix(model, q_lin[1])).reshape(2, 2)
     dg = np.array(gravity_jacobian(model, q_lin[0], q_lin[1])).reshape(2, 2)
     m_inv = np.linalg.inv(m)
@@ -326,38 +380,51 @@ class LqrLaw(LawBase):
     τ1 = G(q_lin), τ2 = −K [e; ė], τ3 = 0, ε = ė + ξe.
     """
 
-    def __init__(self, model: CraneParameters = NOMINAL_PARAMETERS,
-                 bound: PerformanceBound = PerformanceBound(),
-                 gains: ControllerGains = ControllerGains(), lqr: LqrWeights = LqrWeights()):
+    def __init__(
+        self,
+        model: CraneParameters = NOMINAL_PARAMETERS,
+        bound: PerformanceBound = PerformanceBound(),
+        gains: ControllerGains = ControllerGains(),
+        lqr: LqrWeights = LqrWeights(),
+    ):
         super().__init__(model, bound, gains)
         lqr.validate()
         self.lqr = lqr
         import numpy as np
         from scipy.linalg import solve_continuous_are
+
         a, b = linearized_model(model, lqr.linearization)
         q_w, r_w = np.diag(lqr.state_weight), np.diag(lqr.input_weight)
         try:
             p = solve_continuous_are(a, b, q_w, r_w)
         except (ValueError, np.linalg.LinAlgError) as exc:
-            raise ValueError(f'lqr_state_weight (Q) and lqr_input_weight (R) give no stabilising '
-                             f'LQR solution: {exc}') from None
+            raise ValueError(
+                f'lqr_state_weight (Q) and lqr_input_weight (R) give no stabilising '
+                f'LQR solution: {exc}'
+            ) from None
         k = np.linalg.solve(r_w, b.T @ p)
         if not (np.all(np.isfinite(k)) and np.max(np.linalg.eigvals(a - b @ k).real) < 0.0):
-            raise ValueError('lqr_state_weight (Q) and lqr_input_weight (R) give no stabilising LQR '
-                             'gain: Q must see every unstable mode of the linearised crane '
-                             '(weight both position errors)')
+            raise ValueError(
+                'lqr_state_weight (Q) and lqr_input_weight (R) give no stabilising LQR '
+                'gain: Q must see every unstable mode of the linearised crane '
+                '(weight both position errors)'
+            )
         self.state_matrix, self.input_matrix, self.care_solution = a, b, p
         self.gain = k  # numpy 2×4, for inspection; the step uses the floats below
         self._k = tuple(float(v) for v in k.ravel())
         g1, g2 = gravity_vector(model, *lqr.linearization)
         self._held_gravity = (g1, g2)
 
-    def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
-                 alpha: Vector3) -> ControlOutput:
+    def __call__(
+        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
+    ) -> ControlOutput:
         tr = identity_transform(t, q, dq, ref, self.bound)
         k11, k12, k13, k14, k21, k22, k23, k24 = self._k
         (e1, e2), (de1, de2) = tr.x, tr.dx
-        feedback = (-(k11 * e1 + k12 * e2 + k13 * de1 + k14 * de2),
-                    -(k21 * e1 + k22 * e2 + k23 * de1 + k24 * de2))
-        return fixed_gain_output(tr, self._held_gravity, feedback, ZERO2,
-                                 servo_residual(tr, self.gains.servo_gain))
+        feedback = (
+            -(k11 * e1 + k12 * e2 + k13 * de1 + k14 * de2),
+            -(k21 * e1 + k22 * e2 + k23 * de1 + k24 * de2),
+        )
+        return fixed_gain_output(
+            tr, self._held_gravity, feedback, ZERO2, servo_residual(tr, self.gains.servo_gain)
+        )

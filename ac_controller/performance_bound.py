@@ -28,11 +28,15 @@ class PerformanceBound:
             if not (math.isfinite(final) and final > 0.0):
                 raise ValueError(f'bound final value ϑ∞[{i}] must be > 0, got {final!r}')
             if not (math.isfinite(initial) and initial >= final):
-                raise ValueError(f'bound initial value ϑ0[{i}] must be ≥ ϑ∞[{i}] = {final!r}, got {initial!r}')
+                raise ValueError(
+                    f'bound initial value ϑ0[{i}] must be ≥ ϑ∞[{i}] = {final!r}, got {initial!r}'
+                )
             if not (math.isfinite(rate) and rate >= 0.0):
                 raise ValueError(f'bound decay rate λ[{i}] must be ≥ 0, got {rate!r}')
 
-    def evaluate(self, t: float) -> Tuple[Tuple[float, float], Tuple[float, float], Tuple[float, float]]:
+    def evaluate(
+        self, t: float
+    ) -> Tuple[Tuple[float, float], Tuple[float, float], Tuple[float, float]]:
         """(ϑ, ϑ̇, ϑ̈) at time t, each a pair over the joints."""
         (i1, i2), (f1, f2), (r1, r2) = self.initial, self.final, self.decay_rate
         x1 = (i1 - f1) * math.exp(-r1 * t)

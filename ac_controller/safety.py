@@ -1,24 +1,8 @@
 """What stands between a control law and the actuators (no ROS import).
 
-`GuardedLaw` wraps any law of this package and guarantees three things:
-
-- **The bound left, or about to be.**  The diffeomorphism (Eq. 10) is undefined at
-  |e_i| = ϑ_i, and Θᴺ = Mᴺ·diag(ϑs) vanishes there, so near the bound the ADCBC input is
-  finite only through clamping and is not a usable command.  For the laws built on the
-  diffeomorphism (adcbc, cbc), when max_i |e_i|/ϑ_i reaches `enter_ratio` the guard hands
-  control to the fall-back law — PD with nominal gravity compensation, defined for any
-  error — until the ratio is back below `exit_ratio` (hysteresis, so it does not chatter
-  between the two).  α̃ is frozen meanwhile (the fall-back's dα̃/dt is 0) and the
-  adaptation resumes from where it stopped.  Every output says whether it came from the
-  fall-back (`fallback_active`), so the event is visible on /ac/controller_state and in a
-  bag.  The Sec. 5.2 run never comes near: its largest ratio is 0.65.
-- **Actuator limits.**  The effort is clipped to ±`effort_limit` (`saturated` says so).
-- **Never a non-finite command.**  Should a law return NaN or ±inf, or overflow, for
-  finite inputs, the fall-back law's output is used instead, and the clipping maps what
-  is left (an infinite PD term) onto the limits.
-
-The guard is part of the law the node and the offline tools build (`build_law`), so the
-regression check replays it exactly.
+`GuardedLaw` hands control to PD + gravity near the bound (with hysteresis,
+`FallbackSwitch`), clips the effort to the limits and never returns a non-finite
+command.  Design notes in docs/notes_controller.md.
 """
 
 from __future__ import annotations
@@ -26,9 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from ac_common.types import ReferenceSample, Vector2, Vector3
 from ac_controller.adcbc import ControlOutput
-from ac_common.types import Vector2, Vector3
-from ac_common.types import ReferenceSample
 
 
 @dataclass(frozen=True)
@@ -46,27 +29,82 @@ class SafetyLimits:
     def validate(self) -> None:
         for i, limit in enumerate(self.effort_limit):
             if not (math.isfinite(limit) and limit > 0.0):
-                raise ValueError(f'effort_limit[{i}] must be a positive finite torque, got {limit!r}')
+                raise ValueError(
+                    f'effort_limit[{i}] must be a positive finite torque, got {limit!r}'
+                )
         if not (0.0 < self.exit_ratio < self.enter_ratio <= 1.0):
-            raise ValueError(f'fallback ratios need 0 < fallback_exit_ratio ({self.exit_ratio!r}) < '
-                             f'fallback_enter_ratio ({self.enter_ratio!r}) ≤ 1')
+            raise ValueError(
+                f'fallback ratios need 0 < fallback_exit_ratio ({self.exit_ratio!r}) < '
+                f'fallback_enter_ratio ({self.enter_ratio!r}) ≤ 1'
+            )
+
+
+class FallbackSwitch:
+    """The one place of the fall-back hysteresis: on at `enter_ratio`, off below `exit_ratio`.
+
+    The ratio is max_i |e_i|/ϑ_i; the gap between the two thresholds keeps control from
+    chattering between the law and the fall-back.
+    """
+
+    def __init__(self, limits: SafetyLimits):
+        self.limits = limits
+        self.active = False
+
+    def update(self, ratio: float) -> bool:
+        """Whether the fall-back is in control at this `ratio`."""
+        if self.active:
+            self.active = not ratio < self.limits.exit_ratio
+        else:
+            self.active = ratio >= self.limits.enter_ratio
+        return self.active
+
+    def engage(self) -> None:
+        """The law failed (overflow): the fall-back takes over until the ratio is low again."""
+        self.active = True
 
 
 class GuardedLaw:
-    """A law with a fall-back near the bound, effort limits and a finite-output guarantee."""
+    """A law with a fall-back near the bound, effort limits and a finite-output guarantee.
 
-    def __init__(self, law, fallback, limits: SafetyLimits = SafetyLimits(), guard_bound: bool = True):
+    Parameters
+    ----------
+    law
+        The guarded `ControlLaw`.
+    fallback
+        The law used near the bound or when `law` fails (PD + gravity).
+    limits
+        Effort limits and the fall-back ratios.
+    guard_bound
+        Whether the fall-back takes over near the bound (the laws built on the
+        diffeomorphism of Eq. 10, which is undefined at |e_i| = ϑ_i).
+    """
+
+    def __init__(
+        self, law, fallback, limits: SafetyLimits = SafetyLimits(), guard_bound: bool = True
+    ):
         limits.validate()
         self.law = law
         self.fallback = fallback
         self.limits = limits
         self.guard_bound = guard_bound
+        self.switch = FallbackSwitch(limits)
         self.model, self.bound, self.gains = law.model, law.bound, law.gains
         self.adaptive = getattr(law, 'adaptive', False)  # the fall-back never adapts
-        self.fallback_active = False
 
-    def __call__(self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample,
-                 alpha: Vector3) -> ControlOutput:
+    @property
+    def fallback_active(self) -> bool:
+        """Whether the fall-back law is in control (the hysteresis state)."""
+        return self.switch.active
+
+    def retune(self, gains) -> None:
+        """Swap the gains of the law and of the fall-back; the hysteresis state is kept."""
+        self.law.retune(gains)
+        self.fallback.retune(gains)
+        self.gains = gains
+
+    def __call__(
+        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
+    ) -> ControlOutput:
         # The law runs first: it is finite up to the bound (the ratio is clamped below 1
         # there), and its own e and ϑ give the ratio without evaluating ϑ(t) twice.
         try:
@@ -75,15 +113,12 @@ class GuardedLaw:
             out = None
         use_fallback = False
         if out is None:
-            self.fallback_active = use_fallback = self.guard_bound
+            if self.guard_bound:
+                self.switch.engage()
+                use_fallback = True
         elif self.guard_bound:
-            ratio = 1.0 - out.margin
-            if self.fallback_active:
-                self.fallback_active = not ratio < self.limits.exit_ratio
-            else:
-                self.fallback_active = ratio >= self.limits.enter_ratio
-            use_fallback = self.fallback_active
-        if out is None or use_fallback or not (math.isfinite(out.effort[0]) and math.isfinite(out.effort[1])):
+            use_fallback = self.switch.update(1.0 - out.margin)
+        if out is None or use_fallback or not _finite_effort(out):
             out = self.fallback(t, q, dq, ref, alpha)
             use_fallback = True
         u1, u2 = out.effort
@@ -93,3 +128,7 @@ class GuardedLaw:
         if use_fallback or saturated:
             return replace(out, effort=clipped, fallback_active=use_fallback, saturated=saturated)
         return out
+
+
+def _finite_effort(out: ControlOutput) -> bool:
+    return math.isfinite(out.effort[0]) and math.isfinite(out.effort[1])

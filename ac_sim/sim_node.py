@@ -14,7 +14,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -41,7 +40,9 @@ from ac_common.ros import (
     declare_parameters,
     fresh,
     run_node,
+    user_overrides,
     wait_for_acks,
+    with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp, stamp_to_ns, step_count
 from ac_common.timeline import PlantInfo
@@ -89,12 +90,9 @@ class CraneSimNode(Node):
     """Publishes /clock, /joint_states and /diagnostics; integrates one step per command or dt."""
 
     def __init__(self, **kwargs):
-        kwargs.setdefault('parameter_overrides', [])
-        kwargs['parameter_overrides'] = list(kwargs['parameter_overrides']) + [
-            Parameter('use_sim_time', value=True)
-        ]
-        super().__init__(NODE_NAME, **kwargs)
-        params = typed(SimParameters, declare_parameters(self, SIM_SPECS))
+        super().__init__(NODE_NAME, **with_sim_time_default(NODE_NAME, kwargs))
+        values = declare_parameters(self, SIM_SPECS, user_overrides(NODE_NAME, kwargs))
+        params = typed(SimParameters, values)
         try:
             plant, options = build_plant(params), build_options(params)
         except ParameterValueError as exc:

@@ -29,7 +29,9 @@ class CycloidTrajectory:
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'{name} must be finite, got {getattr(self, name)!r}')
         if not (math.isfinite(self.duration) and self.duration > 0.0):
-            raise ValueError(f'duration must be a positive finite number of seconds, got {self.duration!r}')
+            raise ValueError(
+                f'duration must be a positive finite number of seconds, got {self.duration!r}'
+            )
 
     def sample(self, t: float) -> ReferenceSample:
         """P(t), Ṗ(t), P̈(t) of Eqs. 4–6 (continuous in P and Ṗ at td; P̈ is 0 at both ends)."""
@@ -45,6 +47,8 @@ class CycloidTrajectory:
         if t <= 0.0:
             return self.start, 0.0, 0.0
         phase = TWO_PI * t / td
-        return (span * (t / td - math.sin(phase) / TWO_PI) + self.start,
-                span / td * (1.0 - math.cos(phase)),
-                TWO_PI * span / (td * td) * math.sin(phase))
+        return (
+            span * (t / td - math.sin(phase) / TWO_PI) + self.start,
+            span / td * (1.0 - math.cos(phase)),
+            TWO_PI * span / (td * td) * math.sin(phase),
+        )

@@ -1,28 +1,75 @@
-"""Parameters of the cycloid trajectory node (no ROS import)."""
+"""Parameters of the cycloid trajectory node (no ROS import).
+
+`TRAJECTORY_SPECS` is the single source; `TrajectoryParameters` is its typed form.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import Any, List, Mapping
+from dataclasses import dataclass
+from typing import Any, List, Mapping, Union
 
-from ac_common.parameter_spec import ParameterSpec
+from ac_common.parameter_spec import ParameterSpec, typed
 from ac_trajectory.cycloid import CycloidTrajectory
 
 TRAJECTORY_SPECS: List[ParameterSpec] = [
-    ParameterSpec('main_boom_start_deg', 5.0, 'q01: main boom start angle [deg] (Sec. 5)', -360.0, 360.0),
-    ParameterSpec('main_boom_target_deg', 75.0, 'qd1: main boom target angle [deg] (Sec. 5)', -360.0, 360.0),
-    ParameterSpec('move_duration', 60.0, 'td: duration of the luffing move [s] (Sec. 5)', 1e-3, 1e6),
-    ParameterSpec('rho_deg', 120.0,
-                  'ρ: nominal auxiliary-boom-to-container angle [deg]; P2 = ρ − P1 (Eq. 3)',
-                  -360.0, 360.0),
+    ParameterSpec(
+        'main_boom_start_deg', 5.0, 'q01: main boom start angle [deg] (Sec. 5)', -360.0, 360.0
+    ),
+    ParameterSpec(
+        'main_boom_target_deg', 75.0, 'qd1: main boom target angle [deg] (Sec. 5)', -360.0, 360.0
+    ),
+    ParameterSpec(
+        'move_duration', 60.0, 'td: duration of the luffing move [s] (Sec. 5)', 1e-3, 1e6
+    ),
+    ParameterSpec(
+        'rho_deg',
+        120.0,
+        'ρ: nominal auxiliary-boom-to-container angle [deg]; P2 = ρ − P1 (Eq. 3)',
+        -360.0,
+        360.0,
+    ),
 ]
 
 
-def build_trajectory(values: Mapping[str, Any]) -> CycloidTrajectory:
+@dataclass(frozen=True)
+class TrajectoryParameters:
+    """The trajectory's parameters, typed: one field per spec of `TRAJECTORY_SPECS`."""
+
+    main_boom_start_deg: float
+    main_boom_target_deg: float
+    move_duration: float
+    rho_deg: float
+
+
+def trajectory_parameters(
+    values: Union[TrajectoryParameters, Mapping[str, Any]],
+) -> TrajectoryParameters:
+    """`values` as `TrajectoryParameters`: checked values by name, or already typed."""
+    if isinstance(values, TrajectoryParameters):
+        return values
+    return typed(TrajectoryParameters, values)
+
+
+def build_trajectory(values: Union[TrajectoryParameters, Mapping[str, Any]]) -> CycloidTrajectory:
+    """The cycloid (Eqs. 2–6) the parameters describe, angles in radians.
+
+    Parameters
+    ----------
+    values
+        `TrajectoryParameters`, or checked values by name (`resolve(TRAJECTORY_SPECS, …)`).
+
+    Returns
+    -------
+    CycloidTrajectory
+        Validated; ValueError names the field that is not finite or positive.
+    """
+    params = trajectory_parameters(values)
     trajectory = CycloidTrajectory(
-        start=math.radians(values['main_boom_start_deg']),
-        target=math.radians(values['main_boom_target_deg']),
-        duration=values['move_duration'],
-        rho=math.radians(values['rho_deg']))
+        start=math.radians(params.main_boom_start_deg),
+        target=math.radians(params.main_boom_target_deg),
+        duration=params.move_duration,
+        rho=math.radians(params.rho_deg),
+    )
     trajectory.validate()
     return trajectory

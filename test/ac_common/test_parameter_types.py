@@ -9,13 +9,14 @@ would be ignored in silence.
 from __future__ import annotations
 
 import pytest
+import rclpy
+from rclpy.parameter import Parameter
 
-rclpy = pytest.importorskip('rclpy')
+from ac_common.ros import init_context
+from ac_controller.controller_node import ControllerNode
+from ac_trajectory.trajectory_node import TrajectoryNode
 
-from rclpy.parameter import Parameter  # noqa: E402
-
-from ac_controller.controller_node import ControllerNode  # noqa: E402
-from ac_trajectory.trajectory_node import TrajectoryNode  # noqa: E402
+pytestmark = pytest.mark.ros
 
 DOUBLE, DOUBLE_ARRAY = Parameter.Type.DOUBLE, Parameter.Type.DOUBLE_ARRAY
 
@@ -29,6 +30,7 @@ def make_node(ros_context):
         node = node_class(context=kwargs.pop('context', ros_context), **kwargs)
         nodes.append(node)
         return node
+
     yield make
     for node in nodes:
         node.destroy_node()
@@ -60,13 +62,20 @@ def test_other_types_for_a_double_are_still_refused_with_the_reason(make_node):
 
 
 def test_integer_overrides_at_start_up_become_doubles(make_node):
-    trajectory = make_node(TrajectoryNode, parameter_overrides=[Parameter('move_duration', value=30),
-                                                                 Parameter('rho_deg', value=120)])
+    trajectory = make_node(
+        TrajectoryNode,
+        parameter_overrides=[
+            Parameter('move_duration', value=30),
+            Parameter('rho_deg', value=120),
+        ],
+    )
     for name, expected in (('move_duration', 30.0), ('rho_deg', 120.0)):
         p = trajectory.get_parameter(name)
         assert p.type_ == DOUBLE and p.value == expected
     assert trajectory._trajectory.duration == 30.0
-    controller = make_node(ControllerNode, parameter_overrides=[Parameter('initial_adaptive_gain', value=[1, 1, 1])])
+    controller = make_node(
+        ControllerNode, parameter_overrides=[Parameter('initial_adaptive_gain', value=[1, 1, 1])]
+    )
     p = controller.get_parameter('initial_adaptive_gain')
     assert p.type_ == DOUBLE_ARRAY and list(p.value) == [1.0, 1.0, 1.0]
 
@@ -75,11 +84,16 @@ def test_only_doubles_are_converted():
     """An integer parameter keeps an integer, a string stays a string (the conversion's rule)."""
     from ac_common.parameter_spec import ParameterSpec
     from ac_common.ros import _as_declared_type
+
     assert _as_declared_type(ParameterSpec('depth', 10, 'an integer'), 3) == 3
     assert type(_as_declared_type(ParameterSpec('depth', 10, 'an integer'), 3)) is int
-    assert _as_declared_type(ParameterSpec('kind', 'adcbc', 'a string'), 1) == 1  # check_value refuses it
+    assert (
+        _as_declared_type(ParameterSpec('kind', 'adcbc', 'a string'), 1) == 1
+    )  # check_value refuses it
     assert _as_declared_type(ParameterSpec('on', True, 'a switch'), 1) == 1
-    assert _as_declared_type(ParameterSpec('k', 0.1, 'a double'), True) is True  # a bool is no integer here
+    assert (
+        _as_declared_type(ParameterSpec('k', 0.1, 'a double'), True) is True
+    )  # a bool is no integer here
     assert _as_declared_type(ParameterSpec('g', (1.0, 2.0), 'a pair'), [1, 2.5]) == [1.0, 2.5]
     assert _as_declared_type(ParameterSpec('g', (1.0, 2.0), 'a pair'), [1, 'x']) == [1, 'x']
 
@@ -88,23 +102,28 @@ def test_only_doubles_are_converted():
 def params_file_context(tmp_path):
     """A context initialised with a params file, as `--ros-args --params-file F` does."""
     params = tmp_path / 'params.yaml'
-    params.write_text('ac_controller:\n'
-                      '  ros__parameters:\n'
-                      '    kappa: 1\n'
-                      '    kapa: 0.2\n'
-                      '    adaptation_gian: 0.3\n'
-                      '    use_sim_time: true\n'
-                      '    qos_overrides./ac/controller_state.publisher.depth: 5\n'
-                      '    totally_unrelated: 1\n')
+    params.write_text(
+        'ac_controller:\n'
+        '  ros__parameters:\n'
+        '    kappa: 1\n'
+        '    kapa: 0.2\n'
+        '    adaptation_gian: 0.3\n'
+        '    use_sim_time: true\n'
+        '    qos_overrides./ac/controller_state.publisher.depth: 5\n'
+        '    totally_unrelated: 1\n'
+    )
     context = rclpy.Context()
-    rclpy.init(context=context, args=['--ros-args', '--params-file', str(params)])
+    # init_context remembers the command line: the nodes read their overrides from it.
+    init_context(['--ros-args', '--params-file', str(params)], context=context)
     try:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
 
 
-def test_a_params_file_integer_is_a_double_and_unknown_names_are_warned(params_file_context, make_node, capfd):
+def test_a_params_file_integer_is_a_double_and_unknown_names_are_warned(
+    params_file_context, make_node, capfd
+):
     controller = make_node(ControllerNode, context=params_file_context)
     kappa = controller.get_parameter('kappa')
     assert kappa.type_ == DOUBLE and kappa.value == 1.0

@@ -10,14 +10,24 @@ from __future__ import annotations
 import math
 
 import pytest
+from controller_states import random_states
 
 from ac_common.parameter_spec import ParameterValueError, resolve
-from ac_controller.adcbc import ALPHA_FLOOR, AdaptiveController, AdcbcLaw, ControllerGains, check_decay_step
+from ac_controller.adcbc import (
+    ALPHA_FLOOR,
+    AdaptiveController,
+    AdcbcLaw,
+    ControllerGains,
+    check_decay_step,
+)
 from ac_controller.baselines import CbcLaw, PdGravityLaw
-from ac_controller.parameters import ADAPTIVE_LAWS, CONTROLLER_SPECS, build_law, check_adaptation_step
+from ac_controller.parameters import (
+    ADAPTIVE_LAWS,
+    CONTROLLER_SPECS,
+    build_law,
+    check_adaptation_step,
+)
 from ac_trajectory.cycloid import CycloidTrajectory
-
-from controller_states import random_states
 
 TRAJECTORY = CycloidTrajectory()
 MS = 1_000_000
@@ -42,14 +52,14 @@ def test_pure_decay_below_the_rule_is_geometric_and_positive():
     controller = AdaptiveController(law_with_decay(500.0))
     used = on_reference(controller, [k * MS for k in range(20)])
     for k, alpha in enumerate(used):
-        assert alpha == pytest.approx(tuple(0.1 * 0.5 ** k for _ in range(3)), rel=1e-9)
+        assert alpha == pytest.approx(tuple(0.1 * 0.5**k for _ in range(3)), rel=1e-9)
         assert min(alpha) > 0.0
     assert controller.floor_steps == 0 and controller.decay_rule_steps == 0
     assert controller.take_alpha_report() is None
 
 
 def test_at_or_above_the_rule_alpha_is_held_at_the_floor():
-    """k2·dt = 2: the unclamped step would give α̃_1 = (1 − 2)·0.1 = −0.1; it is held at the floor."""
+    """k2·dt = 2: the unclamped step would give α̃_1 = (1 − 2)·0.1 = −0.1; the floor holds it."""
     controller = AdaptiveController(law_with_decay(2000.0))
     used = on_reference(controller, [0, MS, 2 * MS, 3 * MS])
     assert used[0] == (0.1, 0.1, 0.1)
@@ -103,7 +113,11 @@ def test_check_decay_step_boundary_names_the_parameters():
     check_decay_step(999.0, 1e-3)
     with pytest.raises(ValueError) as info:
         check_decay_step(1000.0, 1e-3)  # k2·dt = 1: the step gives α̃ = 0 when ε = 0
-    assert 'adaptation_decay' in str(info.value) and 'dt' in str(info.value) and 'k2·dt < 1' in str(info.value)
+    assert (
+        'adaptation_decay' in str(info.value)
+        and 'dt' in str(info.value)
+        and 'k2·dt < 1' in str(info.value)
+    )
     with pytest.raises(ValueError):
         check_decay_step(math.nan, 1e-3)
 

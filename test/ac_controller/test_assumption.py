@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from ac_controller.assumption import assumption_w
 from ac_common.crane_model import NOMINAL_PARAMETERS, CraneParameters, mass_matrix
+from ac_controller.assumption import assumption_w
 
 
 def masses(params, q2s):
@@ -31,8 +31,13 @@ def test_scalar_mass_error_gives_known_w():
 
 def test_against_direct_formula():
     """Eqs. 24–26 written out for one state, E and D = (Θᴺ)⁻¹ included."""
-    true = CraneParameters(container_mass=204.0, main_boom_mass=1020.0, aux_boom_mass=404.0,
-                           main_boom_length=15.3, aux_boom_length=4.03)
+    true = CraneParameters(
+        container_mass=204.0,
+        main_boom_mass=1020.0,
+        aux_boom_mass=404.0,
+        main_boom_length=15.3,
+        aux_boom_length=4.03,
+    )
     q2, d = 1.9, np.array([0.12, 0.05])
     m = np.reshape(mass_matrix(true, q2), (2, 2))
     mn = np.reshape(mass_matrix(NOMINAL_PARAMETERS, q2), (2, 2))

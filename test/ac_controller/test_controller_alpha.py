@@ -8,19 +8,17 @@ States exactly on the reference give ε = 0, so the Euler step of Eq. 34 is the 
 from __future__ import annotations
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.parameter import Parameter
+from test_controller_node import Harness
 
-rclpy = pytest.importorskip('rclpy')
+from ac_common.interface import CONTROLLER_STATE_TOPIC, DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC
+from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
+from ac_controller.adcbc import ALPHA_FLOOR
+from ac_controller.controller_node import ControllerNode
+from ac_trajectory.cycloid import CycloidTrajectory
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from ac_common.interface import CONTROLLER_STATE_TOPIC, DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC  # noqa: E402
-from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS  # noqa: E402
-from ac_controller.adcbc import ALPHA_FLOOR  # noqa: E402
-from ac_controller.controller_node import ControllerNode  # noqa: E402
-from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
-
-from test_controller_node import Harness  # noqa: E402
+pytestmark = pytest.mark.ros
 
 MS = 1_000_000
 TRAJECTORY = CycloidTrajectory()
@@ -29,23 +27,35 @@ TRAJECTORY = CycloidTrajectory()
 @pytest.fixture
 def rig_with(ros_context, executor, spin):
     """A controller with the given overrides, a harness, and what the controller publishes."""
+
     def build(**overrides):
-        controller = ControllerNode(context=ros_context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in overrides.items()])
+        controller = ControllerNode(
+            context=ros_context,
+            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+        )
         harness = Harness(ros_context)
         seen = {'diagnostics': [], 'state': []}
-        diag_sub = harness.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                    seen['diagnostics'].append, DIAGNOSTICS_QOS)
-        state_sub = harness.node.create_subscription(DiagnosticArray, CONTROLLER_STATE_TOPIC,
-                                                     seen['state'].append, LOOP_QOS)
+        diag_sub = harness.node.create_subscription(
+            DiagnosticArray, DIAGNOSTICS_TOPIC, seen['diagnostics'].append, DIAGNOSTICS_QOS
+        )
+        state_sub = harness.node.create_subscription(
+            DiagnosticArray, CONTROLLER_STATE_TOPIC, seen['state'].append, LOOP_QOS
+        )
         executor.add_node(controller)
         executor.add_node(harness.node)
-        assert spin(executor, lambda: harness.state_pub.get_subscription_count() >= 1
-                    and harness.ref_pub.get_subscription_count() >= 1
-                    and len(harness.node.get_publishers_info_by_topic(EFFORT_COMMAND_TOPIC)) >= 1
-                    and diag_sub.get_publisher_count() >= 1 and state_sub.get_publisher_count() >= 1,
-                    timeout_sec=10.0)
+        assert spin(
+            executor,
+            lambda: (
+                harness.state_pub.get_subscription_count() >= 1
+                and harness.ref_pub.get_subscription_count() >= 1
+                and len(harness.node.get_publishers_info_by_topic(EFFORT_COMMAND_TOPIC)) >= 1
+                and diag_sub.get_publisher_count() >= 1
+                and state_sub.get_publisher_count() >= 1
+            ),
+            timeout_sec=10.0,
+        )
         return controller, harness, seen
+
     return build
 
 
@@ -66,8 +76,15 @@ def test_floor_is_reported_on_the_state_and_diagnostics(rig_with, executor, spin
     controller, harness, seen = rig_with(adaptation_decay=2000.0)
     # t = 0, 1 ms, then 1 s: the once-per-simulated-second health report comes at 0 and at 1 s.
     step_on_reference(harness, executor, spin, [0, MS, 1000 * MS])
-    assert spin(executor, lambda: len(seen['state']) == 3 and len(seen['diagnostics']) == 2, timeout_sec=5.0)
-    alphas = [tuple(float(values_of(m.status[0])[f'alpha_{i}']) for i in (1, 2, 3)) for m in seen['state']]
+    assert spin(
+        executor,
+        lambda: len(seen['state']) == 3 and len(seen['diagnostics']) == 2,
+        timeout_sec=5.0,
+    )
+    alphas = [
+        tuple(float(values_of(m.status[0])[f'alpha_{i}']) for i in (1, 2, 3))
+        for m in seen['state']
+    ]
     assert alphas[0] == (0.1, 0.1, 0.1)
     assert alphas[1] == alphas[2] == (ALPHA_FLOOR,) * 3  # not −0.1: held positive
     first, second = (m.status[0] for m in seen['diagnostics'])

@@ -5,15 +5,17 @@ from __future__ import annotations
 import math
 
 import pytest
-
 import rclpy
-
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ac_common.interface import (EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
-                                 REFERENCE_TOPIC)
+from ac_common.interface import (
+    EFFORT_COMMAND_TOPIC,
+    JOINT_NAMES,
+    JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
+)
 from ac_common.ros import LOOP_QOS, StartupError
 from ac_common.stamps import ns_to_stamp
 from ac_controller.adcbc import AdcbcLaw, ControllerGains
@@ -34,7 +36,9 @@ class Harness:
         self.state_pub = self.node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
         self.ref_pub = self.node.create_publisher(JointTrajectory, REFERENCE_TOPIC, LOOP_QOS)
         self.commands = []
-        self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC, self.commands.append, LOOP_QOS)
+        self.node.create_subscription(
+            JointState, EFFORT_COMMAND_TOPIC, self.commands.append, LOOP_QOS
+        )
 
     def send_state(self, stamp_ns, names=JOINT_NAMES, q=Q, dq=DQ):
         msg = JointState()
@@ -47,8 +51,11 @@ class Harness:
         ns_to_stamp(stamp_ns, msg.header.stamp)
         msg.joint_names = list(names)
         pt = JointTrajectoryPoint()
-        pt.positions, pt.velocities, pt.accelerations = (list(sample.position), list(sample.velocity),
-                                                         list(sample.acceleration))
+        pt.positions, pt.velocities, pt.accelerations = (
+            list(sample.position),
+            list(sample.velocity),
+            list(sample.acceleration),
+        )
         msg.points = [pt]
         self.ref_pub.publish(msg)
 
@@ -59,10 +66,15 @@ def rig(ros_context, executor, spin):
     harness = Harness(ros_context)
     executor.add_node(controller)
     executor.add_node(harness.node)
-    assert spin(executor, lambda: harness.state_pub.get_subscription_count() >= 1
-                and harness.ref_pub.get_subscription_count() >= 1
-                and len(harness.node.get_publishers_info_by_topic(EFFORT_COMMAND_TOPIC)) >= 1,
-                timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: (
+            harness.state_pub.get_subscription_count() >= 1
+            and harness.ref_pub.get_subscription_count() >= 1
+            and len(harness.node.get_publishers_info_by_topic(EFFORT_COMMAND_TOPIC)) >= 1
+        ),
+        timeout_sec=10.0,
+    )
     return controller, harness
 
 
@@ -74,7 +86,9 @@ def test_inputs_matched_by_name_and_stamp(rig, executor, spin):
     controller, harness = rig
     sample = CycloidTrajectory().sample(0.0)
     # Reversed joint order in the state: matched by name, the law sees the right joints.
-    harness.send_state(0, names=list(reversed(JOINT_NAMES)), q=tuple(reversed(Q)), dq=tuple(reversed(DQ)))
+    harness.send_state(
+        0, names=list(reversed(JOINT_NAMES)), q=tuple(reversed(Q)), dq=tuple(reversed(DQ))
+    )
     harness.send_reference(1_000_000, CycloidTrajectory().sample(0.001))  # a different stamp
     assert not spin(executor, lambda: harness.commands, timeout_sec=0.5)
     harness.send_reference(0, sample)
@@ -84,17 +98,21 @@ def test_inputs_matched_by_name_and_stamp(rig, executor, spin):
     assert (got['main_boom_joint'], got['aux_boom_joint']) == expected
 
 
-@pytest.mark.parametrize('bad_state', [
-    dict(q=(math.nan, Q[1])),
-    dict(dq=(0.0, math.inf)),
-    dict(names=['main_boom_joint', 'wrist_joint']),
-    dict(q=(Q[0],)),
-], ids=['nan-position', 'inf-velocity', 'unknown-joint', 'short-position'])
+@pytest.mark.parametrize(
+    'bad_state',
+    [
+        dict(q=(math.nan, Q[1])),
+        dict(dq=(0.0, math.inf)),
+        dict(names=['main_boom_joint', 'wrist_joint']),
+        dict(q=(Q[0],)),
+    ],
+    ids=['nan-position', 'inf-velocity', 'unknown-joint', 'short-position'],
+)
 def test_bad_state_gives_no_command(rig, executor, spin, bad_state):
     controller, harness = rig
     harness.send_reference(0, CycloidTrajectory().sample(0.0))
     harness.send_state(0, **bad_state)
-    assert spin(executor, lambda: controller._rejected_since_report == 1, timeout_sec=5.0)
+    assert spin(executor, lambda: controller.health.rejected_since_report == 1, timeout_sec=5.0)
     assert not spin(executor, lambda: harness.commands, timeout_sec=0.3)
     harness.send_state(0)  # the good state for the same stamp is still answered
     assert spin(executor, lambda: harness.commands, timeout_sec=5.0)
@@ -107,15 +125,17 @@ def test_out_of_order_state_is_ignored(rig, executor, spin):
         t = stamp / 1e9
         harness.send_reference(stamp, CycloidTrajectory().sample(t))
         harness.send_state(stamp)
-        assert spin(executor, lambda: len(harness.commands) == 1 + stamp // 1_000_000, timeout_sec=5.0)
+        assert spin(
+            executor, lambda: len(harness.commands) == 1 + stamp // 1_000_000, timeout_sec=5.0
+        )
     harness.send_state(1_000_000)  # the same stamp again: quietly ignored
     assert not spin(executor, lambda: len(harness.commands) > 2, timeout_sec=0.3)
-    assert controller._rejected_since_report == 0
+    assert controller.health.rejected_since_report == 0
     harness.send_state(0)  # older: stale, refused and counted
     harness.send_reference(0, CycloidTrajectory().sample(0.0))
-    assert spin(executor, lambda: controller._rejected_since_report == 2, timeout_sec=5.0)
+    assert spin(executor, lambda: controller.health.rejected_since_report == 2, timeout_sec=5.0)
     assert not spin(executor, lambda: len(harness.commands) > 2, timeout_sec=0.3)
-    assert 'stale' in controller._last_rejection
+    assert 'stale' in controller.health.last_rejection
 
 
 def test_runtime_retuning_is_validated(ros_context):
@@ -132,15 +152,18 @@ def test_runtime_retuning_is_validated(ros_context):
     node.destroy_node()
 
 
-@pytest.mark.parametrize('overrides, named', [
-    ([Parameter('bound_initial_deg', value=[1.0, 8.0])], 'bound_initial_deg'),
-    ([Parameter('bound_final_deg', value=[0.0, 1.0])], 'bound_final_deg'),
-    ([Parameter('weight_matrix', value=[1.0, 0.0, 0.0, -1.0])], 'weight_matrix'),
-    ([Parameter('servo_gain', value=[5.0, -5.0])], 'servo_gain'),
-    ([Parameter('phi', value=0.0)], 'phi'),
-    ([Parameter('adaptation_gain', value=math.nan)], 'adaptation_gain'),
-    ([Parameter('controller_type', value='pid')], 'controller_type'),
-])
+@pytest.mark.parametrize(
+    'overrides, named',
+    [
+        ([Parameter('bound_initial_deg', value=[1.0, 8.0])], 'bound_initial_deg'),
+        ([Parameter('bound_final_deg', value=[0.0, 1.0])], 'bound_final_deg'),
+        ([Parameter('weight_matrix', value=[1.0, 0.0, 0.0, -1.0])], 'weight_matrix'),
+        ([Parameter('servo_gain', value=[5.0, -5.0])], 'servo_gain'),
+        ([Parameter('phi', value=0.0)], 'phi'),
+        ([Parameter('adaptation_gain', value=math.nan)], 'adaptation_gain'),
+        ([Parameter('controller_type', value='pid')], 'controller_type'),
+    ],
+)
 def test_invalid_parameter_stops_start_up_naming_it(ros_context, overrides, named):
     with pytest.raises(StartupError) as info:
         ControllerNode(context=ros_context, parameter_overrides=overrides)
@@ -159,15 +182,22 @@ def test_state_ahead_of_its_reference_is_held(rig, executor, spin):
     assert [c.header.stamp.nanosec for c in harness.commands] == [0, 1_000_000]
 
 
-def test_error_outside_the_bound_from_the_start_is_an_error_naming_the_parameter(rig, executor, spin):
+def test_error_outside_the_bound_from_the_start_is_an_error_naming_the_parameter(
+    rig, executor, spin
+):
     """|e(0)| ≥ ϑ0: the controller still commands finite efforts (the fall-back law) and
-    /diagnostics says ERROR, naming bound_initial_deg."""
+    /diagnostics says ERROR, naming bound_initial_deg.
+    """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
     from ac_common.interface import DIAGNOSTICS_TOPIC
     from ac_common.ros import DIAGNOSTICS_QOS
+
     controller, harness = rig
     reports = []
-    harness.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, reports.append, DIAGNOSTICS_QOS)
+    harness.node.create_subscription(
+        DiagnosticArray, DIAGNOSTICS_TOPIC, reports.append, DIAGNOSTICS_QOS
+    )
     sample = CycloidTrajectory().sample(0.0)
     far = (sample.position[0] + math.radians(12.0), sample.position[1])  # ϑ10 = 10°
     harness.send_reference(0, sample)
@@ -181,8 +211,10 @@ def test_error_outside_the_bound_from_the_start_is_an_error_naming_the_parameter
 
 def test_retuning_while_the_fallback_acts_keeps_the_hand_back_threshold(rig, executor, spin):
     """κ changed while PD + gravity is in control: at |e|/ϑ = 0.95 (above the 0.9 hand-back)
-    the fall-back still answers."""
+    the fall-back still answers.
+    """
     from ac_controller.baselines import PdGravityLaw
+
     controller, harness = rig
     bound = AdcbcLaw().bound
     for k, ratio in enumerate((0.995, 0.95)):
@@ -202,12 +234,18 @@ def test_retuning_while_the_fallback_acts_keeps_the_hand_back_threshold(rig, exe
 def test_stream_qos_can_be_overridden_from_parameters(ros_context):
     """STYLE: QoS overridable where a user may want another profile (the out-of-loop streams)."""
     from ac_common.interface import CONTROLLER_STATE_TOPIC
-    node = ControllerNode(context=ros_context, parameter_overrides=[
-        Parameter(f'qos_overrides.{CONTROLLER_STATE_TOPIC}.publisher.depth', value=7)])
+
+    node = ControllerNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter(f'qos_overrides.{CONTROLLER_STATE_TOPIC}.publisher.depth', value=7)
+        ],
+    )
     try:
         assert node._state_pub.qos_profile.depth == 7
         assert node._command_pub.qos_profile.depth == 10000  # the loop's own QoS is fixed
         from ac_common.ros import LOOP_QOS
+
         assert LOOP_QOS.depth == 10000  # and the shared profile untouched
     finally:
         node.destroy_node()

@@ -12,13 +12,19 @@ from pathlib import Path
 
 import pytest
 
+from ac_common.crane_model import CraneParameters, CraneState, paper_sec52_profile
+from ac_common.crane_specs import crane_parameters
 from ac_common.parameter_spec import ParameterValueError, check_value, node_parameters, resolve
 from ac_controller.adcbc import AdcbcLaw
-from ac_controller.parameters import (CONTROLLER_SPECS, RUNTIME_TUNABLE, build_bound, build_gains, build_law)
+from ac_controller.parameters import (
+    CONTROLLER_SPECS,
+    RUNTIME_TUNABLE,
+    build_bound,
+    build_gains,
+    build_law,
+)
 from ac_loop.closed_loop import paper_initial_state
-from ac_common.crane_model import CraneParameters, CraneState, paper_sec52_profile
 from ac_sim.parameters import SIM_SPECS, build_plant
-from ac_common.crane_specs import crane_parameters
 from ac_trajectory.cycloid import CycloidTrajectory
 from ac_trajectory.parameters import TRAJECTORY_SPECS, build_trajectory
 
@@ -54,7 +60,9 @@ def test_build_law_from_defaults_equals_law_defaults():
     assert law.model == reference.model
     assert law.gains == reference.gains
     for field in ('initial', 'final', 'decay_rate'):
-        assert getattr(law.bound, field) == pytest.approx(getattr(reference.bound, field), rel=1e-15)
+        assert getattr(law.bound, field) == pytest.approx(
+            getattr(reference.bound, field), rel=1e-15
+        )
 
 
 def load_yaml():
@@ -68,8 +76,9 @@ def test_sec52_yaml_builds_the_default_objects():
     data = load_yaml()
     law = build_law(resolve(CONTROLLER_SPECS, node_parameters(data, 'ac_controller')))
     assert law.gains == AdcbcLaw().gains and law.model == AdcbcLaw().model
-    assert build_trajectory(resolve(TRAJECTORY_SPECS, node_parameters(data, 'ac_trajectory'))) \
-        == build_trajectory(defaults(TRAJECTORY_SPECS))
+    assert build_trajectory(
+        resolve(TRAJECTORY_SPECS, node_parameters(data, 'ac_trajectory'))
+    ) == build_trajectory(defaults(TRAJECTORY_SPECS))
     plant = build_plant(resolve(SIM_SPECS, node_parameters(data, 'ac_sim')))
     assert plant.state == paper_initial_state() and plant.dt_ns == 1_000_000
 
@@ -83,8 +92,12 @@ def test_build_bound_rejects_growing_bound(initial, final):
 
 
 def test_build_bound_converts_degrees():
-    values = dict(defaults(CONTROLLER_SPECS), bound_initial_deg=(30.0, 20.0), bound_final_deg=(3.0, 1.5),
-                  bound_decay_rate=(0.5, 0.25))
+    values = dict(
+        defaults(CONTROLLER_SPECS),
+        bound_initial_deg=(30.0, 20.0),
+        bound_final_deg=(3.0, 1.5),
+        bound_decay_rate=(0.5, 0.25),
+    )
     b = build_bound(values)
     assert b.initial == pytest.approx((math.pi / 6, math.pi / 9), rel=1e-15)
     assert b.final == pytest.approx((math.pi / 60, math.pi / 120), rel=1e-15)
@@ -92,19 +105,22 @@ def test_build_bound_converts_degrees():
     b.validate()
 
 
-@pytest.mark.parametrize('name,value', [
-    ('weight_matrix', (1.0, 0.0, 0.0, -1.0)),
-    ('weight_matrix', (1.0, 3.0, 3.0, 1.0)),
-    ('weight_matrix', (0.0, 0.0, 0.0, 0.0)),
-    ('servo_gain', (0.0, 5.0)),
-    ('servo_gain', (5.0, -2.0)),
-    ('kappa', 0.0),
-    ('kappa', -0.1),
-    ('adaptation_gain', 0.0),
-    ('adaptation_decay', -1.0),
-    ('phi', 0.0),
-    ('initial_adaptive_gain', (0.1, -0.1, 0.1)),
-])
+@pytest.mark.parametrize(
+    'name,value',
+    [
+        ('weight_matrix', (1.0, 0.0, 0.0, -1.0)),
+        ('weight_matrix', (1.0, 3.0, 3.0, 1.0)),
+        ('weight_matrix', (0.0, 0.0, 0.0, 0.0)),
+        ('servo_gain', (0.0, 5.0)),
+        ('servo_gain', (5.0, -2.0)),
+        ('kappa', 0.0),
+        ('kappa', -0.1),
+        ('adaptation_gain', 0.0),
+        ('adaptation_decay', -1.0),
+        ('phi', 0.0),
+        ('initial_adaptive_gain', (0.1, -0.1, 0.1)),
+    ],
+)
 def test_build_gains_rejects(name, value):
     """Q ≻ 0, ξ > 0, κ > 0, k1, k2 > 0, φ > 0, α̃(t0) > 0 (Eqs. 16–34)."""
     values = dict(defaults(CONTROLLER_SPECS), **{name: value})
@@ -112,15 +128,25 @@ def test_build_gains_rejects(name, value):
         build_gains(values)
 
 
-@pytest.mark.parametrize('name,value', [('weight_matrix', (1.0, 0.0, 0.0, 1.0, 0.0)), ('servo_gain', (5.0,)),
-                                        ('kappa', math.nan), ('phi', -1.0), ('controller_type', 'pid')])
+@pytest.mark.parametrize(
+    'name,value',
+    [
+        ('weight_matrix', (1.0, 0.0, 0.0, 1.0, 0.0)),
+        ('servo_gain', (5.0,)),
+        ('kappa', math.nan),
+        ('phi', -1.0),
+        ('controller_type', 'pid'),
+    ],
+)
 def test_resolve_rejects_bad_controller_values(name, value):
     with pytest.raises(ParameterValueError, match=name):
         resolve(CONTROLLER_SPECS, {name: value})
 
 
 def test_build_gains_accepts_non_default():
-    values = dict(defaults(CONTROLLER_SPECS), servo_gain=[3.0, 4.0], weight_matrix=[2.0, 0.5, 0.5, 1.0])
+    values = dict(
+        defaults(CONTROLLER_SPECS), servo_gain=[3.0, 4.0], weight_matrix=[2.0, 0.5, 0.5, 1.0]
+    )
     g = build_gains(resolve(CONTROLLER_SPECS, values))
     assert g.servo_gain == (3.0, 4.0) and g.weight_matrix == (2.0, 0.5, 0.5, 1.0)
 
@@ -132,6 +158,7 @@ def test_controller_model_parameters():
 
 
 # --- ac_sim -----------------------------------------------------------------------------
+
 
 def test_build_plant_sec52_initial_state_in_radians():
     """Sec. 5.2: q(0) = (10°, 118°), q̇(0) = (0.01, 0.01) °/s become rad, rad/s; dt = 1 ms."""
@@ -148,8 +175,14 @@ def test_build_plant_sec52_initial_state_in_radians():
 
 
 def test_build_plant_other_values():
-    values = dict(defaults(SIM_SPECS), dt=0.0025, initial_position_deg=(-90.0, 180.0),
-                  initial_velocity_deg_per_s=(180.0, 0.0), uncertainty_profile='nominal', main_boom_mass=800.0)
+    values = dict(
+        defaults(SIM_SPECS),
+        dt=0.0025,
+        initial_position_deg=(-90.0, 180.0),
+        initial_velocity_deg_per_s=(180.0, 0.0),
+        uncertainty_profile='nominal',
+        main_boom_mass=800.0,
+    )
     plant = build_plant(values)
     assert plant.dt_ns == 2_500_000
     assert plant.state == CraneState(-math.pi / 2, math.pi, math.pi, 0.0)
@@ -162,15 +195,24 @@ def test_build_plant_rejects_sub_nanosecond_step():
         build_plant(dict(defaults(SIM_SPECS), dt=1e-10))
 
 
-@pytest.mark.parametrize('name,value', [('uncertainty_profile', 'sec53'), ('dt', 0.0), ('dt', 2.0),
-                                        ('initial_position_deg', (10.0,)), ('gravity', -9.81),
-                                        ('duration', math.inf)])
+@pytest.mark.parametrize(
+    'name,value',
+    [
+        ('uncertainty_profile', 'sec53'),
+        ('dt', 0.0),
+        ('dt', 2.0),
+        ('initial_position_deg', (10.0,)),
+        ('gravity', -9.81),
+        ('duration', math.inf),
+    ],
+)
 def test_resolve_rejects_bad_sim_values(name, value):
     with pytest.raises(ParameterValueError, match=name):
         resolve(SIM_SPECS, {name: value})
 
 
 # --- ac_trajectory ----------------------------------------------------------------------
+
 
 def test_build_trajectory_defaults_are_sec5():
     """Sec. 5: 5° → 75° in 60 s, ρ = 120°."""

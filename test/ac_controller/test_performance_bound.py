@@ -66,22 +66,29 @@ def test_derivatives_match_finite_differences(bound):
     h = 1e-5
     for t in np.linspace(0.0, 30.0, 31):
         t = float(t)
-        (vp, dp, _), (vm, dm, _), (_, d, dd) = bound.evaluate(t + h), bound.evaluate(t - h), bound.evaluate(t)
+        (vp, dp, _), (vm, dm, _), (_, d, dd) = (
+            bound.evaluate(t + h),
+            bound.evaluate(t - h),
+            bound.evaluate(t),
+        )
         for i in range(2):
             scale = (bound.initial[i] - bound.final[i]) * (1 + bound.decay_rate[i]) ** 2 + 1e-12
             assert d[i] == pytest.approx((vp[i] - vm[i]) / (2 * h), abs=1e-8 * scale)
             assert dd[i] == pytest.approx((dp[i] - dm[i]) / (2 * h), abs=1e-8 * scale)
 
 
-@pytest.mark.parametrize('kwargs,needle', [
-    ({'final': (0.0, 0.1)}, 'ϑ∞'),
-    ({'final': (0.1, -0.1)}, 'ϑ∞'),
-    ({'final': (math.nan, 0.1)}, 'ϑ∞'),
-    ({'initial': (0.1, 0.3), 'final': (0.2, 0.1)}, 'ϑ0'),
-    ({'initial': (0.3, math.inf), 'final': (0.2, 0.1)}, 'ϑ0'),
-    ({'decay_rate': (-0.1, 0.1)}, 'decay rate'),
-    ({'decay_rate': (0.1, math.nan)}, 'decay rate'),
-])
+@pytest.mark.parametrize(
+    'kwargs,needle',
+    [
+        ({'final': (0.0, 0.1)}, 'ϑ∞'),
+        ({'final': (0.1, -0.1)}, 'ϑ∞'),
+        ({'final': (math.nan, 0.1)}, 'ϑ∞'),
+        ({'initial': (0.1, 0.3), 'final': (0.2, 0.1)}, 'ϑ0'),
+        ({'initial': (0.3, math.inf), 'final': (0.2, 0.1)}, 'ϑ0'),
+        ({'decay_rate': (-0.1, 0.1)}, 'decay rate'),
+        ({'decay_rate': (0.1, math.nan)}, 'decay rate'),
+    ],
+)
 def test_validate_rejects(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
         PerformanceBound(**kwargs).validate()

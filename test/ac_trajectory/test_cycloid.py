@@ -15,8 +15,12 @@ from ac_trajectory.cycloid import CycloidTrajectory
 
 TRAJECTORIES = {
     'sec5': CycloidTrajectory(),
-    'lowering': CycloidTrajectory(start=math.radians(70.0), target=math.radians(-10.0), duration=12.5,
-                                  rho=math.radians(100.0)),
+    'lowering': CycloidTrajectory(
+        start=math.radians(70.0),
+        target=math.radians(-10.0),
+        duration=12.5,
+        rho=math.radians(100.0),
+    ),
     'short': CycloidTrajectory(start=0.3, target=0.31, duration=0.7, rho=2.0),
 }
 
@@ -48,8 +52,12 @@ def test_endpoints(trajectory):
     assert trajectory.sample(0.0).position[0] == pytest.approx(trajectory.start, abs=1e-15)
     assert trajectory.sample(td).position[0] == pytest.approx(trajectory.target, abs=1e-15)
     scale = abs(span_of(trajectory))
-    assert trajectory.sample(tiny).position[0] == pytest.approx(trajectory.start, abs=1e-12 * scale + 1e-15)
-    assert trajectory.sample(td - tiny).position[0] == pytest.approx(trajectory.target, abs=1e-12 * scale + 1e-15)
+    assert trajectory.sample(tiny).position[0] == pytest.approx(
+        trajectory.start, abs=1e-12 * scale + 1e-15
+    )
+    assert trajectory.sample(td - tiny).position[0] == pytest.approx(
+        trajectory.target, abs=1e-12 * scale + 1e-15
+    )
 
 
 @pytest.mark.parametrize('where', ['start', 'end'])
@@ -64,13 +72,13 @@ def test_position_velocity_continuous_and_acceleration_zero_at_ends(trajectory, 
         # Taylor at the ends, τ = δ/td: P − P(t0) ~ (2π)²τ³/6·span, Ṗ ~ 2π²τ²·span/td,
         # P̈ ~ 4π²τ·span/td²; so the jump across t0 vanishes like these powers of τ.
         tau = delta / td
-        assert abs(after.position[0] - before.position[0]) <= 10 * span * tau ** 3 + 1e-15
-        assert abs(after.velocity[0] - before.velocity[0]) <= 25 * span / td * tau ** 2 + 1e-15
+        assert abs(after.position[0] - before.position[0]) <= 10 * span * tau**3 + 1e-15
+        assert abs(after.velocity[0] - before.velocity[0]) <= 25 * span / td * tau**2 + 1e-15
         for s in (before, after):
-            assert abs(s.acceleration[0]) <= 50 * span / td ** 2 * tau
+            assert abs(s.acceleration[0]) <= 50 * span / td**2 * tau
     exact = trajectory.sample(t0)
     assert exact.velocity == (0.0, 0.0) or max(map(abs, exact.velocity)) < 1e-15 * span / td
-    assert max(map(abs, exact.acceleration)) < 1e-12 * span / td ** 2
+    assert max(map(abs, exact.acceleration)) < 1e-12 * span / td**2
 
 
 def test_derivatives_match_finite_differences(trajectory):
@@ -80,12 +88,16 @@ def test_derivatives_match_finite_differences(trajectory):
     h = 1e-5 * td
     for t in np.linspace(0.01 * td, 0.99 * td, 57):
         t = float(t)
-        plus, minus, here = trajectory.sample(t + h), trajectory.sample(t - h), trajectory.sample(t)
+        plus, minus, here = (
+            trajectory.sample(t + h),
+            trajectory.sample(t - h),
+            trajectory.sample(t),
+        )
         for j in range(2):
             dp = (plus.position[j] - minus.position[j]) / (2 * h)
             ddp = (plus.velocity[j] - minus.velocity[j]) / (2 * h)
             assert here.velocity[j] == pytest.approx(dp, abs=1e-7 * span / td)
-            assert here.acceleration[j] == pytest.approx(ddp, abs=1e-7 * span / td ** 2)
+            assert here.acceleration[j] == pytest.approx(ddp, abs=1e-7 * span / td**2)
 
 
 def test_velocity_profile(trajectory):
@@ -95,7 +107,9 @@ def test_velocity_profile(trajectory):
         assert trajectory.sample(float(t)).velocity[0] * span > 0.0
     assert trajectory.sample(td / 2).velocity[0] == pytest.approx(2 * span / td, rel=1e-14)
     # P̈ peaks at td/4 with 2π·span/td²
-    assert trajectory.sample(td / 4).acceleration[0] == pytest.approx(2 * math.pi * span / td ** 2, rel=1e-12)
+    assert trajectory.sample(td / 4).acceleration[0] == pytest.approx(
+        2 * math.pi * span / td**2, rel=1e-12
+    )
 
 
 def test_aux_boom_keeps_container_upright(trajectory):
@@ -125,9 +139,18 @@ def test_rests_at_start_before_move(trajectory):
         assert s.velocity[0] == 0.0 and s.acceleration[0] == 0.0
 
 
-@pytest.mark.parametrize('field,value', [('start', math.nan), ('target', math.inf), ('rho', -math.inf),
-                                         ('duration', 0.0), ('duration', -5.0), ('duration', math.nan),
-                                         ('duration', math.inf)])
+@pytest.mark.parametrize(
+    'field,value',
+    [
+        ('start', math.nan),
+        ('target', math.inf),
+        ('rho', -math.inf),
+        ('duration', 0.0),
+        ('duration', -5.0),
+        ('duration', math.nan),
+        ('duration', math.inf),
+    ],
+)
 def test_validate_rejects(field, value):
     with pytest.raises(ValueError, match=field):
         CycloidTrajectory(**{field: value}).validate()
