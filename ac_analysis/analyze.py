@@ -32,20 +32,45 @@ from ac_controller.parameters import CONTROLLER_SPECS, build_bound
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog='ac_analyze', description='Metrics, plots and the regression check of recorded ac_adcbc runs.')
-    parser.add_argument('bags', nargs='+', type=Path, metavar='DIR',
-                        help='rosbag2 MCAP bag: a directory with metadata.yaml, or a .mcap file')
-    parser.add_argument('--json', type=Path, metavar='FILE', help='write the metrics as JSON to FILE')
-    parser.add_argument('--plot', type=Path, metavar='FILE.png', help='write the comparison figure to FILE.png')
-    parser.add_argument('--overwrite', action='store_true',
-                        help='replace an existing --json or --plot file (else one is refused)')
-    parser.add_argument('--labels', nargs='+', metavar='LABEL',
-                        help='one name per bag for the table and the legend (default: the bag names)')
-    parser.add_argument('--regression', action='store_true',
-                        help='recompute u offline from the recorded states and compare with the recorded u')
-    parser.add_argument('--params-file', type=Path, metavar='FILE.yaml',
-                        help='controller parameters (ROS 2 params YAML) for --regression and for ϑ of bags '
-                             'without /ac/controller_state; default: the controller defaults for --regression')
+        prog='ac_analyze',
+        description='Metrics, plots and the regression check of recorded ac_adcbc runs.',
+    )
+    parser.add_argument(
+        'bags',
+        nargs='+',
+        type=Path,
+        metavar='DIR',
+        help='rosbag2 MCAP bag: a directory with metadata.yaml, or a .mcap file',
+    )
+    parser.add_argument(
+        '--json', type=Path, metavar='FILE', help='write the metrics as JSON to FILE'
+    )
+    parser.add_argument(
+        '--plot', type=Path, metavar='FILE.png', help='write the comparison figure to FILE.png'
+    )
+    parser.add_argument(
+        '--overwrite',
+        action='store_true',
+        help='replace an existing --json or --plot file (else one is refused)',
+    )
+    parser.add_argument(
+        '--labels',
+        nargs='+',
+        metavar='LABEL',
+        help='one name per bag for the table and the legend (default: the bag names)',
+    )
+    parser.add_argument(
+        '--regression',
+        action='store_true',
+        help='recompute u offline from the recorded states and compare with the recorded u',
+    )
+    parser.add_argument(
+        '--params-file',
+        type=Path,
+        metavar='FILE.yaml',
+        help='controller parameters (ROS 2 params YAML) for --regression and for ϑ of bags '
+        'without /ac/controller_state; default: the controller defaults for --regression',
+    )
     return parser
 
 
@@ -91,43 +116,68 @@ def _fmt(value: Optional[float], spec: str) -> str:
     return '-' if value is None else format(value, spec)
 
 
-def format_table(labels: Sequence[str], metrics: Sequence[RunMetrics],
-                 regressions: Sequence[Optional[RegressionResult]]) -> str:
+def format_table(
+    labels: Sequence[str],
+    metrics: Sequence[RunMetrics],
+    regressions: Sequence[Optional[RegressionResult]],
+) -> str:
     """The terminal report: one row per bag and joint, then each bag's α̃, counts and regression."""
     w = max(12, *(len(label) for label in labels))
-    head = (f"{'bag':<{w}} {'joint':<16} {'max|e|/ϑ':>9} {'cross [s]':>9} {'max|e| °':>9} {'rms e °':>9} "
-            f"{'e(end) °':>9} {'max|u| N·m':>11} {'TV(u) N·m/s':>12}")
+    head = (
+        f"{'bag':<{w}} {'joint':<16} {'max|e|/ϑ':>9} {'cross [s]':>9} {'max|e| °':>9} "
+        f"{'rms e °':>9} {'e(end) °':>9} {'max|u| N·m':>11} {'TV(u) N·m/s':>12}"
+    )
     lines = [head, '-' * len(head)]
     for label, m in zip(labels, metrics):
         for j in m.joints:
             lines.append(
                 f'{label:<{w}} {j.joint:<16} {_fmt(j.max_bound_ratio, ".4f"):>9} '
-                f'{_fmt(j.first_bound_crossing_s, ".3f"):>9} {j.max_abs_error_rad * RAD_TO_DEG:>9.4f} '
+                f'{_fmt(j.first_bound_crossing_s, ".3f"):>9} '
+                f'{j.max_abs_error_rad * RAD_TO_DEG:>9.4f} '
                 f'{j.rms_error_rad * RAD_TO_DEG:>9.4f} {j.final_error_rad * RAD_TO_DEG:>9.4f} '
-                f'{_fmt(j.max_abs_u_Nm, ".4g"):>11} {_fmt(j.chattering_Nm_per_s, ".4g"):>12}')
+                f'{_fmt(j.max_abs_u_Nm, ".4g"):>11} {_fmt(j.chattering_Nm_per_s, ".4g"):>12}'
+            )
     lines.append('')
     for label, m, reg in zip(labels, metrics, regressions):
-        lines.append(f'{label}: {m.duration_s:.3f} s; e from {m.error_source}, ϑ from {m.bound_source or "nowhere"}')
+        lines.append(
+            f'{label}: {m.duration_s:.3f} s; e from {m.error_source}, '
+            f'ϑ from {m.bound_source or "nowhere"}'
+        )
         if m.alpha_range is not None:
-            lines.append('  α̃ range: ' + ', '.join(f'α̃{i + 1} [{lo:.4g}, {hi:.4g}]'
-                                                  for i, (lo, hi) in enumerate(m.alpha_range)))
+            lines.append(
+                '  α̃ range: '
+                + ', '.join(
+                    f'α̃{i + 1} [{lo:.4g}, {hi:.4g}]' for i, (lo, hi) in enumerate(m.alpha_range)
+                )
+            )
         lines.append('  messages: ' + ', '.join(f'{k} {v}' for k, v in m.counts.items()))
         missing = {k: v for k, v in m.missing.items() if v}
-        lines.append('  missing stamps: ' + (', '.join(f'{k} {v}' for k, v in missing.items()) or 'none'))
+        lines.append(
+            '  missing stamps: ' + (', '.join(f'{k} {v}' for k, v in missing.items()) or 'none')
+        )
         if m.duplicates:
-            lines.append('  repeated stamps: ' + ', '.join(f'{k} {v}' for k, v in m.duplicates.items()))
+            lines.append(
+                '  repeated stamps: ' + ', '.join(f'{k} {v}' for k, v in m.duplicates.items())
+            )
         for topic, reason in m.skipped_topics.items():
             lines.append(f'  skipped {topic}: {reason}')
         if reg is not None:
             d1, d2 = reg.max_abs_diff_Nm
             verdict = 'identical' if reg.identical else 'DIFFERS'
-            lines.append(f'  regression: max |u_offline − u_recorded| = {d1:.6g}, {d2:.6g} N·m over '
-                         f'{reg.steps_compared} steps ({verdict})')
+            lines.append(
+                f'  regression: max |u_offline − u_recorded| = {d1:.6g}, {d2:.6g} N·m over '
+                f'{reg.steps_compared} steps ({verdict})'
+            )
     return '\n'.join(lines)
 
 
-def analyze(bags: Sequence[Path], labels: Sequence[str], params_file: Optional[Path], regression: bool,
-            plot: Optional[Path]) -> Dict[str, Any]:
+def analyze(
+    bags: Sequence[Path],
+    labels: Sequence[str],
+    params_file: Optional[Path],
+    regression: bool,
+    plot: Optional[Path],
+) -> Dict[str, Any]:
     """Load, measure, check and plot; returns the JSON document and prints nothing."""
     params = controller_parameters(params_file)
     bound = build_bound(resolve(CONTROLLER_SPECS, params)) if params_file is not None else None
@@ -137,6 +187,7 @@ def analyze(bags: Sequence[Path], labels: Sequence[str], params_file: Optional[P
     regressions = [regression_check(r, params) if regression else None for r in runs]
     if plot is not None:
         from ac_analysis.plots import plot_runs  # matplotlib only when a figure is asked for
+
         plot_runs(runs, trackings, labels, plot)
     document = {'params_file': None if params_file is None else str(params_file), 'bags': []}
     for label, path, m, reg in zip(labels, bags, metrics, regressions):
@@ -146,13 +197,24 @@ def analyze(bags: Sequence[Path], labels: Sequence[str], params_file: Optional[P
         document['bags'].append(entry)
     for entry, run in zip(document['bags'], runs):
         w = assumption_margin(run, params)
-        entry['assumption_w'] = None if w is None else {'min': float(w[1].min()), 'max': float(w[1].max()),
-                                                        'time_of_min_s': float(w[0][w[1].argmin()])}
+        entry['assumption_w'] = (
+            None
+            if w is None
+            else {
+                'min': float(w[1].min()),
+                'max': float(w[1].max()),
+                'time_of_min_s': float(w[0][w[1].argmin()]),
+            }
+        )
         if w is not None:
             document.setdefault('w_lines', []).append(
-                f"{entry['label']}: Assumption 1's W (Eq. 26) in [{w[1].min():.4g}, {w[1].max():.4g}], "
-                f"lowest at t = {w[0][w[1].argmin()]:.3f} s")
-    document['table'] = '\n'.join([format_table(labels, metrics, regressions)] + document.pop('w_lines', []))
+                f"{entry['label']}: Assumption 1's W (Eq. 26) in "
+                f"[{w[1].min():.4g}, {w[1].max():.4g}], "
+                f"lowest at t = {w[0][w[1].argmin()]:.3f} s"
+            )
+    document['table'] = '\n'.join(
+        [format_table(labels, metrics, regressions)] + document.pop('w_lines', [])
+    )
     return document
 
 

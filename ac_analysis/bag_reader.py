@@ -49,7 +49,9 @@ def mcap_files(path: Path) -> List[Path]:
     path = Path(path)
     if path.is_file():
         if path.suffix != '.mcap':
-            raise BagError(f'{path}: not an MCAP file (expected a .mcap file or a rosbag2 directory)')
+            raise BagError(
+                f'{path}: not an MCAP file (expected a .mcap file or a rosbag2 directory)'
+            )
         return [path]
     if not path.is_dir():
         raise BagError(f'{path}: no such bag')
@@ -73,18 +75,27 @@ def mcap_files(path: Path) -> List[Path]:
 
 
 def read_metadata(metadata: Path) -> Dict[str, Any]:
-    """The `rosbag2_bagfile_information` mapping of a metadata.yaml, or a BagError saying why not."""
+    """The `rosbag2_bagfile_information` mapping of a metadata.yaml.
+
+    Raises a BagError saying why not.
+    """
     try:
         loaded = yaml.safe_load(metadata.read_text(encoding='utf-8'))
     except (OSError, UnicodeDecodeError) as exc:
-        raise BagError(f'{metadata}: cannot be read ({getattr(exc, "strerror", None) or exc})') from None
+        raise BagError(
+            f'{metadata}: cannot be read ({getattr(exc, "strerror", None) or exc})'
+        ) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}' if mark is not None else ''
-        raise BagError(f'{metadata}: malformed YAML{where} ({getattr(exc, "problem", None) or exc})') from None
+        raise BagError(
+            f'{metadata}: malformed YAML{where} ({getattr(exc, "problem", None) or exc})'
+        ) from None
     info = loaded.get('rosbag2_bagfile_information') if isinstance(loaded, dict) else None
     if not isinstance(info, dict):
-        raise BagError(f'{metadata}: not rosbag2 metadata (no rosbag2_bagfile_information mapping)')
+        raise BagError(
+            f'{metadata}: not rosbag2 metadata (no rosbag2_bagfile_information mapping)'
+        )
     return info
 
 
@@ -121,9 +132,11 @@ class BagReader:
                     read += 1
                     yield message
             except (EndOfFile, struct.error):
-                raise BagError(f'{file}: cut short after {read} messages (no summary or footer: was the '
-                               f'recorder killed, or the disk full?); `ac_record --recover {file.parent}` '
-                               f'rebuilds the bag') from None
+                raise BagError(
+                    f'{file}: cut short after {read} messages (no summary or footer: was the '
+                    f'recorder killed, or the disk full?); `ac_record --recover {file.parent}` '
+                    f'rebuilds the bag'
+                ) from None
             except InvalidMagic as exc:
                 raise BagError(f'{file}: not a complete MCAP file ({exc})') from None
 
@@ -132,7 +145,9 @@ class BagReader:
         decoders: Dict[int, Optional[Callable[[bytes], Any]]] = {}
         with open(file, 'rb') as stream:
             reader = NonSeekingReader(stream, validate_crcs=True)
-            for schema, channel, record in reader.iter_messages(topics=wanted, log_time_order=False):
+            for schema, channel, record in reader.iter_messages(
+                topics=wanted, log_time_order=False
+            ):
                 if channel.id not in decoders:
                     decoders[channel.id] = self._decoder(factory, schema, channel)
                 decode = decoders[channel.id]
@@ -146,7 +161,9 @@ class BagReader:
                     continue
                 yield BagMessage(channel.topic, schema.name, record.log_time, message)
 
-    def _decoder(self, factory: DecoderFactory, schema, channel) -> Optional[Callable[[bytes], Any]]:
+    def _decoder(
+        self, factory: DecoderFactory, schema, channel
+    ) -> Optional[Callable[[bytes], Any]]:
         if schema is None:
             self._skip(channel.topic, 'the channel has no schema')
             return None
@@ -156,16 +173,24 @@ class BagReader:
                 decode = factory.decoder_for(channel.message_encoding, schema)
         except Exception as exc:  # the vendored rosidl parser raises several types
             detail = ' '.join(parser_log.getvalue().split()) or str(exc)
-            self._skip(channel.topic, f'schema {schema.name!r} does not parse '
-                                      f'({type(exc).__name__}: {detail})')
+            self._skip(
+                channel.topic,
+                f'schema {schema.name!r} does not parse ({type(exc).__name__}: {detail})',
+            )
             return None
         if decode is None:
-            self._skip(channel.topic, f'encoding {channel.message_encoding!r} / schema encoding '
-                                      f'{schema.encoding!r} is not cdr / ros2msg')
+            self._skip(
+                channel.topic,
+                f'encoding {channel.message_encoding!r} / schema encoding '
+                f'{schema.encoding!r} is not cdr / ros2msg',
+            )
         return decode
 
     def _skip(self, topic: str, reason: str) -> None:
         if topic not in self.skipped:
             self.skipped[topic] = reason
-            warnings.warn(f'{self.path}: skipping topic {topic}: {reason}', UndecodableTopicWarning,
-                          stacklevel=2)
+            warnings.warn(
+                f'{self.path}: skipping topic {topic}: {reason}',
+                UndecodableTopicWarning,
+                stacklevel=2,
+            )

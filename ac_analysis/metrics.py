@@ -20,7 +20,9 @@ def bound_ratio(error: np.ndarray, bound: np.ndarray) -> np.ndarray:
     return np.abs(error) / bound
 
 
-def first_crossing_time(time: np.ndarray, ratio: np.ndarray, level: float = 1.0) -> List[Optional[float]]:
+def first_crossing_time(
+    time: np.ndarray, ratio: np.ndarray, level: float = 1.0
+) -> List[Optional[float]]:
     """Per column, the first sample time at which ratio ≥ level (None if never).
 
     The answer has the resolution of the samples: no interpolation between them.
@@ -97,8 +99,14 @@ class JointMetrics:
         }
 
 
-def joint_metrics(joints: Sequence[str], time: np.ndarray, error: np.ndarray, bound: Optional[np.ndarray],
-                  effort_time: Optional[np.ndarray], effort: Optional[np.ndarray]) -> List[JointMetrics]:
+def joint_metrics(
+    joints: Sequence[str],
+    time: np.ndarray,
+    error: np.ndarray,
+    bound: Optional[np.ndarray],
+    effort_time: Optional[np.ndarray],
+    effort: Optional[np.ndarray],
+) -> List[JointMetrics]:
     """JointMetrics per joint from e(t), ϑ(t) (or None) and u(t) (or None)."""
     if len(time) == 0:
         raise ValueError('no tracking-error samples')
@@ -108,13 +116,19 @@ def joint_metrics(joints: Sequence[str], time: np.ndarray, error: np.ndarray, bo
     max_u = np.max(np.abs(effort), axis=0) if has_effort else None
     chat = chattering(effort_time, effort) if has_effort else None
     max_e, rms_e = np.max(np.abs(error), axis=0), rms(error)
-    return [JointMetrics(name,
-                         float(np.max(ratio[:, i])) if ratio is not None else None,
-                         crossing[i],
-                         float(max_e[i]), float(rms_e[i]), float(error[-1, i]),
-                         float(max_u[i]) if has_effort else None,
-                         float(chat[i]) if has_effort else None)
-            for i, name in enumerate(joints)]
+    return [
+        JointMetrics(
+            name,
+            float(np.max(ratio[:, i])) if ratio is not None else None,
+            crossing[i],
+            float(max_e[i]),
+            float(rms_e[i]),
+            float(error[-1, i]),
+            float(max_u[i]) if has_effort else None,
+            float(chat[i]) if has_effort else None,
+        )
+        for i, name in enumerate(joints)
+    ]
 
 
 @dataclass(frozen=True)
@@ -123,7 +137,9 @@ class RunMetrics:
 
     duration_s: float
     joints: List[JointMetrics]
-    alpha_range: Optional[List[Tuple[float, float]]]  # (min, max) of α̃1..α̃3; None without controller state
+    alpha_range: Optional[
+        List[Tuple[float, float]]
+    ]  # (min, max) of α̃1..α̃3; None without controller state
     counts: Dict[str, int]
     missing: Dict[str, Optional[int]]
     duplicates: Dict[str, int]
@@ -137,8 +153,12 @@ class RunMetrics:
             'error_source': self.error_source,
             'bound_source': self.bound_source,
             'joints': [j.to_dict() for j in self.joints],
-            'alpha_range': None if self.alpha_range is None else {
-                f'alpha_{i + 1}': {'min': lo, 'max': hi} for i, (lo, hi) in enumerate(self.alpha_range)},
+            'alpha_range': None
+            if self.alpha_range is None
+            else {
+                f'alpha_{i + 1}': {'min': lo, 'max': hi}
+                for i, (lo, hi) in enumerate(self.alpha_range)
+            },
             'counts': dict(self.counts),
             'missing': dict(self.missing),
             'duplicates': dict(self.duplicates),

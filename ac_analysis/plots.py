@@ -27,14 +27,19 @@ ALPHA_STYLES = ('-', '--', ':')
 
 def _style_legend(ax, entries, loc='best') -> None:
     handles = [Line2D([], [], color='0.3', linestyle=ls, linewidth=lw) for _, ls, lw in entries]
-    ax.legend(handles, [label for label, _, _ in entries], loc=loc, fontsize='small', framealpha=0.8)
+    ax.legend(
+        handles, [label for label, _, _ in entries], loc=loc, fontsize='small', framealpha=0.8
+    )
 
 
-def comparison_figure(runs: Sequence[RecordedRun], trackings: Sequence[Tracking],
-                      labels: Sequence[str]) -> Figure:
+def comparison_figure(
+    runs: Sequence[RecordedRun], trackings: Sequence[Tracking], labels: Sequence[str]
+) -> Figure:
     """The comparison figure of `runs` (with their `trackings`), one colour and label per run."""
     if not (len(runs) == len(trackings) == len(labels)) or not runs:
-        raise ValueError('plot_runs needs one tracking and one label per run, and at least one run')
+        raise ValueError(
+            'plot_runs needs one tracking and one label per run, and at least one run'
+        )
     colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
     fig = plt.figure(figsize=(13, 13), layout='constrained')
     grid = fig.add_gridspec(4, 2, height_ratios=(1, 1, 1, 0.9))
@@ -57,24 +62,38 @@ def comparison_figure(runs: Sequence[RecordedRun], trackings: Sequence[Tracking]
             if tr.bound is not None:
                 any_bound = True
                 for sign in (1.0, -1.0):
-                    ax_e[j].plot(tr.time, sign * tr.bound[:, j] * RAD_TO_DEG, color=color,
-                                 linestyle='--', linewidth=1.0)
+                    ax_e[j].plot(
+                        tr.time,
+                        sign * tr.bound[:, j] * RAD_TO_DEG,
+                        color=color,
+                        linestyle='--',
+                        linewidth=1.0,
+                    )
             if u is not None:
                 ax_u[j].plot(u[0], u[1][:, j], color=color, linewidth=1.2)
         if alpha is not None:
             for i in range(3):
-                ax_a.plot(alpha[0], alpha[1][:, i], color=color, linestyle=ALPHA_STYLES[i], linewidth=1.4)
+                ax_a.plot(
+                    alpha[0], alpha[1][:, i], color=color, linestyle=ALPHA_STYLES[i], linewidth=1.4
+                )
 
     for j in range(2):
         ax_q[j].set_title(f'{JOINT_TITLES[j]}: joint angle q{j + 1} and reference P{j + 1}')
         ax_q[j].set_ylabel(f'q{j + 1}, P{j + 1} [deg]')
-        _style_legend(ax_q[j], [(f'q{j + 1} measured', '-', 1.6), (f'P{j + 1} reference', '--', 1.0)])
-        ax_e[j].set_title(f'{JOINT_TITLES[j]}: tracking error e{j + 1} = q{j + 1} − P{j + 1}'
-                          + (f' within ±ϑ{j + 1} (Eq. 9)' if any_bound else ''))
+        _style_legend(
+            ax_q[j], [(f'q{j + 1} measured', '-', 1.6), (f'P{j + 1} reference', '--', 1.0)]
+        )
+        ax_e[j].set_title(
+            f'{JOINT_TITLES[j]}: tracking error e{j + 1} = q{j + 1} − P{j + 1}'
+            + (f' within ±ϑ{j + 1} (Eq. 9)' if any_bound else '')
+        )
         ax_e[j].set_ylabel(f'e{j + 1} [deg]')
         ax_e[j].axhline(0.0, color='0.6', linewidth=0.6)
-        _style_legend(ax_e[j], [(f'e{j + 1}', '-', 1.6)] + ([(f'±ϑ{j + 1}', '--', 1.0)] if any_bound else []),
-                      loc='best')
+        _style_legend(
+            ax_e[j],
+            [(f'e{j + 1}', '-', 1.6)] + ([(f'±ϑ{j + 1}', '--', 1.0)] if any_bound else []),
+            loc='best',
+        )
         ax_u[j].set_title(f'{JOINT_TITLES[j]}: control input u{j + 1} (Eq. 30)')
         ax_u[j].set_ylabel(f'u{j + 1} [N·m]')
         ax_u[j].yaxis.set_major_formatter(EngFormatter(sep=' '))
@@ -86,13 +105,19 @@ def comparison_figure(runs: Sequence[RecordedRun], trackings: Sequence[Tracking]
     for ax in ax_q + ax_e + ax_u + [ax_a]:
         ax.grid(True, linewidth=0.5, alpha=0.5)
         ax.margins(x=0)
-    fig.legend([Line2D([], [], color=colors[n % len(colors)], linewidth=2.5) for n in range(len(runs))],
-               list(labels), loc='outside upper center', ncols=min(len(runs), 6), fontsize='medium')
+    fig.legend(
+        [Line2D([], [], color=colors[n % len(colors)], linewidth=2.5) for n in range(len(runs))],
+        list(labels),
+        loc='outside upper center',
+        ncols=min(len(runs), 6),
+        fontsize='medium',
+    )
     return fig
 
 
-def plot_runs(runs: Sequence[RecordedRun], trackings: Sequence[Tracking], labels: Sequence[str],
-              path: Path) -> Path:
+def plot_runs(
+    runs: Sequence[RecordedRun], trackings: Sequence[Tracking], labels: Sequence[str], path: Path
+) -> Path:
     """Write `comparison_figure` as a PNG at `path`."""
     fig = comparison_figure(runs, trackings, labels)
     try:

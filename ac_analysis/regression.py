@@ -17,9 +17,9 @@ from ac_analysis.run_data import RecordedRun
 from ac_analysis.summary import AnalysisError, matched
 from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC
 from ac_common.parameter_spec import node_parameters, resolve
+from ac_common.types import ReferenceSample
 from ac_controller.adcbc import AdaptiveController
 from ac_controller.parameters import CONTROLLER_SPECS, build_law
-from ac_common.types import ReferenceSample
 
 CONTROLLER_NODE = 'ac_controller'
 
@@ -38,8 +38,11 @@ def controller_parameters(params_file: Optional[Path]) -> Dict[str, Any]:
         return {}
     data = yaml.safe_load(Path(params_file).read_text()) or {}
     values = node_parameters(data, CONTROLLER_NODE)
-    return {k: v for k, v in values.items()
-            if k not in NODE_ONLY_PARAMETERS and not k.startswith(NODE_ONLY_PREFIXES)}
+    return {
+        k: v
+        for k, v in values.items()
+        if k not in NODE_ONLY_PARAMETERS and not k.startswith(NODE_ONLY_PREFIXES)
+    }
 
 
 @dataclass(frozen=True)
@@ -55,15 +58,21 @@ class RegressionResult:
         return self.steps_compared > 0 and max(self.max_abs_diff_Nm) == 0.0
 
     def to_dict(self) -> Dict[str, Any]:
-        return {'max_abs_diff_Nm': list(self.max_abs_diff_Nm), 'steps_compared': self.steps_compared,
-                'steps_fed': self.steps_fed, 'identical': self.identical}
+        return {
+            'max_abs_diff_Nm': list(self.max_abs_diff_Nm),
+            'steps_compared': self.steps_compared,
+            'steps_fed': self.steps_fed,
+            'identical': self.identical,
+        }
 
 
 def regression_check(run: RecordedRun, params: Mapping[str, Any]) -> RegressionResult:
     """Recompute u for every recorded state and compare with the recorded commands."""
     if run.joint_states is None or run.reference is None or run.effort_command is None:
-        raise AnalysisError(f'{run.path}: the regression check needs {JOINT_STATES_TOPIC}, '
-                            f'{REFERENCE_TOPIC} and {EFFORT_COMMAND_TOPIC}')
+        raise AnalysisError(
+            f'{run.path}: the regression check needs {JOINT_STATES_TOPIC}, '
+            f'{REFERENCE_TOPIC} and {EFFORT_COMMAND_TOPIC}'
+        )
     controller = AdaptiveController(build_law(resolve(CONTROLLER_SPECS, params)))
     stamps, i_state, i_ref = matched(run.joint_states, run.reference)
     # Python floats, as the node has them from the message.
@@ -75,8 +84,9 @@ def regression_check(run: RecordedRun, params: Mapping[str, Any]) -> RegressionR
     for k, stamp in enumerate(stamps.tolist()):
         sample = ReferenceSample(tuple(p[k]), tuple(dp[k]), tuple(ddp[k]))
         offline[k] = controller.update(stamp, tuple(q[k]), tuple(dq[k]), sample).effort
-    _, i_off, i_cmd = np.intersect1d(stamps, run.effort_command.stamp_ns, assume_unique=True,
-                                     return_indices=True)
+    _, i_off, i_cmd = np.intersect1d(
+        stamps, run.effort_command.stamp_ns, assume_unique=True, return_indices=True
+    )
     diff = np.abs(offline[i_off] - run.effort_command.columns['effort'][i_cmd])
     worst = np.max(diff, axis=0) if len(diff) else np.zeros(2)
     return RegressionResult((float(worst[0]), float(worst[1])), len(i_off), len(stamps))

@@ -12,15 +12,28 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ac_analysis.bag_reader import BagReader
-from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC,
-                                 EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
-                                 PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC, REFERENCE_TOPIC,
-                                 joint_indices, pick)
+from ac_common.interface import (
+    CONTROLLER_STATE_STATUS,
+    CONTROLLER_STATE_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    JOINT_NAMES,
+    JOINT_STATES_TOPIC,
+    PLANT_TRUTH_STATUS,
+    PLANT_TRUTH_TOPIC,
+    REFERENCE_TOPIC,
+    joint_indices,
+    pick,
+)
 from ac_common.stamps import stamp_to_ns
 from ac_controller.state_fields import parse_state_values
 
-ANALYSED_TOPICS = (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC,
-                   PLANT_TRUTH_TOPIC)
+ANALYSED_TOPICS = (
+    JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    CONTROLLER_STATE_TOPIC,
+    PLANT_TRUTH_TOPIC,
+)
 
 
 @dataclass
@@ -49,7 +62,9 @@ class RecordedRun:
     effort_command: Optional[StampedSeries]  # effort
     controller_state: Optional[StampedSeries]  # one column per STATE_KEYS key
     skipped_topics: Dict[str, str] = field(default_factory=dict)
-    plant_truth: Optional[StampedSeries] = None  # one column per ac_common.crane_model.TRUTH_KEYS key
+    plant_truth: Optional[StampedSeries] = (
+        None  # one column per ac_common.crane_model.TRUTH_KEYS key
+    )
 
 
 def stamp_ns(header) -> int:
@@ -79,9 +94,11 @@ def _reference_row(msg) -> Dict[str, Tuple[float, ...]]:
         raise ValueError(f'{REFERENCE_TOPIC} has {len(msg.points)} points, expected 1')
     idx = joint_indices(list(msg.joint_names), JOINT_NAMES)
     point = msg.points[0]
-    return {'position': pick(point.positions, idx, 'positions'),
-            'velocity': pick(point.velocities, idx, 'velocities'),
-            'acceleration': pick(point.accelerations, idx, 'accelerations')}
+    return {
+        'position': pick(point.positions, idx, 'positions'),
+        'velocity': pick(point.velocities, idx, 'velocities'),
+        'acceleration': pick(point.accelerations, idx, 'accelerations'),
+    }
 
 
 def _status_values(msg, name: str) -> Optional[Dict[str, float]]:
@@ -104,8 +121,12 @@ def load_run(path: Path) -> RecordedRun:
         elif m.topic == REFERENCE_TOPIC:
             row = _reference_row(msg)
         else:
-            row = _status_values(msg, CONTROLLER_STATE_STATUS if m.topic == CONTROLLER_STATE_TOPIC
-                                 else PLANT_TRUTH_STATUS)
+            row = _status_values(
+                msg,
+                CONTROLLER_STATE_STATUS
+                if m.topic == CONTROLLER_STATE_TOPIC
+                else PLANT_TRUTH_STATUS,
+            )
             if row is None:
                 continue
         rows[m.topic].append((stamp_ns(msg.header), row))
@@ -114,7 +135,15 @@ def load_run(path: Path) -> RecordedRun:
         keys = set(state_rows[0][1])
         bad = next((s for s, r in state_rows if set(r) != keys), None)
         if bad is not None:
-            raise ValueError(f'{path}: {CONTROLLER_STATE_TOPIC} at stamp {bad} ns has other keys than the first')
-    return RecordedRun(Path(path), _series(rows[JOINT_STATES_TOPIC]), _series(rows[REFERENCE_TOPIC]),
-                       _series(rows[EFFORT_COMMAND_TOPIC]), _series(state_rows), dict(reader.skipped),
-                       _series(rows[PLANT_TRUTH_TOPIC]))
+            raise ValueError(
+                f'{path}: {CONTROLLER_STATE_TOPIC} at stamp {bad} ns has other keys than the first'
+            )
+    return RecordedRun(
+        Path(path),
+        _series(rows[JOINT_STATES_TOPIC]),
+        _series(rows[REFERENCE_TOPIC]),
+        _series(rows[EFFORT_COMMAND_TOPIC]),
+        _series(state_rows),
+        dict(reader.skipped),
+        _series(rows[PLANT_TRUTH_TOPIC]),
+    )

@@ -12,14 +12,19 @@ import numpy as np
 
 from ac_analysis.metrics import RunMetrics, joint_metrics, missing_stamps, stamp_gaps, value_range
 from ac_analysis.run_data import RecordedRun, StampedSeries
-from ac_common.interface import (CONTROLLER_STATE_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC,
-                                 REFERENCE_TOPIC)
+from ac_common.crane_model import mass_matrix
+from ac_common.crane_specs import crane_parameters
+from ac_common.interface import (
+    CONTROLLER_STATE_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    JOINT_NAMES,
+    JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
+)
 from ac_common.parameter_spec import resolve
 from ac_controller.assumption import assumption_w
 from ac_controller.parameters import CONTROLLER_SPECS
 from ac_controller.performance_bound import PerformanceBound
-from ac_common.crane_model import mass_matrix
-from ac_common.crane_specs import crane_parameters
 
 ERROR_KEYS = ('e_1', 'e_2')
 BOUND_KEYS = ('bound_1', 'bound_2')
@@ -58,19 +63,30 @@ def states_and_reference(run: RecordedRun) -> Optional[Tuple[np.ndarray, np.ndar
     stamps, i, j = matched(run.joint_states, run.reference)
     if stamps.size == 0:
         return None
-    return (stamps / 1e9, run.joint_states.columns['position'][i], run.reference.columns['position'][j])
+    return (
+        stamps / 1e9,
+        run.joint_states.columns['position'][i],
+        run.reference.columns['position'][j],
+    )
 
 
 def tracking(run: RecordedRun, bound: Optional[PerformanceBound] = None) -> Tracking:
-    """e and ϑ per stamp: from the controller state if recorded, else q − P (and `bound`)."""
+    """`e` and ϑ per stamp: from the controller state if recorded, else q − P (and `bound`)."""
     cs = run.controller_state
     if cs is not None and all(k in cs.columns for k in ERROR_KEYS + BOUND_KEYS):
-        return Tracking(cs.time, _columns(cs, ERROR_KEYS), _columns(cs, BOUND_KEYS),
-                        CONTROLLER_STATE_TOPIC, CONTROLLER_STATE_TOPIC)
+        return Tracking(
+            cs.time,
+            _columns(cs, ERROR_KEYS),
+            _columns(cs, BOUND_KEYS),
+            CONTROLLER_STATE_TOPIC,
+            CONTROLLER_STATE_TOPIC,
+        )
     qp = states_and_reference(run)
     if qp is None:
-        raise AnalysisError(f'{run.path}: needs {CONTROLLER_STATE_TOPIC}, or {JOINT_STATES_TOPIC} and '
-                            f'{REFERENCE_TOPIC} with common stamps')
+        raise AnalysisError(
+            f'{run.path}: needs {CONTROLLER_STATE_TOPIC}, or {JOINT_STATES_TOPIC} and '
+            f'{REFERENCE_TOPIC} with common stamps'
+        )
     t, q, p = qp
     source = f'{JOINT_STATES_TOPIC} - {REFERENCE_TOPIC}'
     if bound is None:
@@ -109,16 +125,23 @@ def _missing(run: RecordedRun) -> dict:
     """
     js = run.joint_states
     if js is None:
-        return {'reference': None, 'effort_command': None, 'controller_state': None, 'state_steps': None}
+        return {
+            'reference': None,
+            'effort_command': None,
+            'controller_state': None,
+            'state_steps': None,
+        }
 
     def absent(series: Optional[StampedSeries], stamps: np.ndarray) -> int:
         return len(stamps) if series is None else missing_stamps(stamps, series.stamp_ns)
 
     answered = js.stamp_ns[:-1]
-    return {'reference': absent(run.reference, js.stamp_ns),
-            'effort_command': absent(run.effort_command, answered),
-            'controller_state': absent(run.controller_state, answered),
-            'state_steps': stamp_gaps(js.stamp_ns)}
+    return {
+        'reference': absent(run.reference, js.stamp_ns),
+        'effort_command': absent(run.effort_command, answered),
+        'controller_state': absent(run.controller_state, answered),
+        'state_steps': stamp_gaps(js.stamp_ns),
+    }
 
 
 def summarize(run: RecordedRun, bound: Optional[PerformanceBound] = None) -> RunMetrics:
@@ -126,25 +149,42 @@ def summarize(run: RecordedRun, bound: Optional[PerformanceBound] = None) -> Run
     tr = tracking(run, bound)
     u = effort(run)
     alpha = adaptive_gain(run)
-    topics = {JOINT_STATES_TOPIC: run.joint_states, REFERENCE_TOPIC: run.reference,
-              EFFORT_COMMAND_TOPIC: run.effort_command, CONTROLLER_STATE_TOPIC: run.controller_state}
+    topics = {
+        JOINT_STATES_TOPIC: run.joint_states,
+        REFERENCE_TOPIC: run.reference,
+        EFFORT_COMMAND_TOPIC: run.effort_command,
+        CONTROLLER_STATE_TOPIC: run.controller_state,
+    }
     return RunMetrics(
         duration_s=float(tr.time[-1] - tr.time[0]),
-        joints=joint_metrics(JOINT_NAMES, tr.time, tr.error, tr.bound,
-                             None if u is None else u[0], None if u is None else u[1]),
+        joints=joint_metrics(
+            JOINT_NAMES,
+            tr.time,
+            tr.error,
+            tr.bound,
+            None if u is None else u[0],
+            None if u is None else u[1],
+        ),
         alpha_range=None if alpha is None else value_range(alpha[1]),
-        counts={'joint_states': _length(run.joint_states), 'reference': _length(run.reference),
-                'effort_command': _length(run.effort_command),
-                'controller_state': _length(run.controller_state)},
+        counts={
+            'joint_states': _length(run.joint_states),
+            'reference': _length(run.reference),
+            'effort_command': _length(run.effort_command),
+            'controller_state': _length(run.controller_state),
+        },
         missing=_missing(run),
-        duplicates={topic: s.duplicates for topic, s in topics.items() if s is not None and s.duplicates},
+        duplicates={
+            topic: s.duplicates for topic, s in topics.items() if s is not None and s.duplicates
+        },
         error_source=tr.error_source,
         bound_source=tr.bound_source,
         skipped_topics=dict(run.skipped_topics),
     )
 
 
-def assumption_margin(run: RecordedRun, params: Mapping[str, Any]) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+def assumption_margin(
+    run: RecordedRun, params: Mapping[str, Any]
+) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     """(t [s], W) of Assumption 1 (Eqs. 24–27) along the run, or None if the bag lacks it.
 
     Needs the plant's ground truth (true M), the states (q2 for the nominal Mᴺ), and the
@@ -155,7 +195,9 @@ def assumption_margin(run: RecordedRun, params: Mapping[str, Any]) -> Optional[T
     if truth is None or states is None or cs is None or 'scale_1' not in cs.columns:
         return None
     stamps, it, ic = matched(truth, cs)
-    stamps, jt, js = np.intersect1d(stamps, states.stamp_ns, assume_unique=True, return_indices=True)
+    stamps, jt, js = np.intersect1d(
+        stamps, states.stamp_ns, assume_unique=True, return_indices=True
+    )
     it, ic = it[jt], ic[jt]
     if stamps.size == 0:
         return None

@@ -39,26 +39,31 @@ from .recover import RecoverError, main_recover
 from .resend_filter import ResendFilter, dropped_by_topic, has_leading_stamp
 
 RECORD_DEPTH = 20000
-GRAPH_POLL_PERIOD = 0.1   # s of wall time between graph polls
+GRAPH_POLL_PERIOD = 0.1  # s of wall time between graph polls
 DIAGNOSTICS_STATUS = 'ac_record: bag'
-REPORT_PERIOD = 1.0       # s of wall time between ERROR reports while recording is stopped
-DRAIN_SEC = 1.0           # after a signal: at most this long taking what DDS delivered
-DRAIN_IDLE_SEC = 0.1      # ... and no longer than this without a new message
+REPORT_PERIOD = 1.0  # s of wall time between ERROR reports while recording is stopped
+DRAIN_SEC = 1.0  # after a signal: at most this long taking what DDS delivered
+DRAIN_IDLE_SEC = 0.1  # ... and no longer than this without a new message
 
 
 def offered_qos(profile) -> OfferedQos:
-    """rclpy QoSProfile of a discovered publisher -> the policies rosbag2 stores."""
+    """`rclpy` QoSProfile of a discovered publisher -> the policies rosbag2 stores."""
+
     def duration(d):
         ns = d.nanoseconds
         return (ns // 1_000_000_000, ns % 1_000_000_000)
+
     return OfferedQos(
-        history=profile.history.name.lower(), depth=int(profile.depth),
+        history=profile.history.name.lower(),
+        depth=int(profile.depth),
         reliability=profile.reliability.name.lower(),
         durability=profile.durability.name.lower(),
-        deadline=duration(profile.deadline), lifespan=duration(profile.lifespan),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
         liveliness=profile.liveliness.name.lower(),
         liveliness_lease_duration=duration(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def request_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
@@ -66,9 +71,11 @@ def request_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
     reliable = all(o.reliability == 'reliable' for o in offers)
     transient = all(o.durability == 'transient_local' for o in offers)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=RECORD_DEPTH,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
 
 
 def _hidden(topic: str) -> bool:
@@ -78,18 +85,23 @@ def _hidden(topic: str) -> bool:
 class Recorder(Node):
     """Subscribes to the wanted topics as their publishers appear and feeds a BagWriter."""
 
-    def __init__(self, writer: BagWriter, topics: Optional[Sequence[str]],
-                 node_name: str = 'ac_record', **node_kwargs) -> None:
+    def __init__(
+        self,
+        writer: BagWriter,
+        topics: Optional[Sequence[str]],
+        node_name: str = 'ac_record',
+        **node_kwargs,
+    ) -> None:
         super().__init__(node_name, **node_kwargs)
         self.writer = writer
-        self.wanted = None if topics is None else set(topics)   # None: every topic
+        self.wanted = None if topics is None else set(topics)  # None: every topic
         self._recording: Dict[str, object] = {}
-        self.received: Dict[str, int] = {}   # topic -> messages handed to the writer
-        self.filters: Dict[str, Optional[ResendFilter]] = {}   # None: the type has no stamp
+        self.received: Dict[str, int] = {}  # topic -> messages handed to the writer
+        self.filters: Dict[str, Optional[ResendFilter]] = {}  # None: the type has no stamp
         self._skipped: set = set()
         self._clock = self.get_clock()
         self._next_poll = 0.0
-        self.stopped: Optional[str] = None   # why recording stopped (the writer's error)
+        self.stopped: Optional[str] = None  # why recording stopped (the writer's error)
         self._diag_pub = None
         self._next_report = 0.0
 
@@ -115,7 +127,7 @@ class Recorder(Node):
             if topic in self._recording or topic in self._skipped:
                 continue
             if self.wanted is None and _hidden(topic):
-                continue   # like `ros2 bag record -a` without --include-hidden-topics
+                continue  # like `ros2 bag record -a` without --include-hidden-topics
             if self.wanted is not None and topic not in self.wanted:
                 continue
             infos = self.get_publishers_info_by_topic(topic)
@@ -147,7 +159,8 @@ class Recorder(Node):
             received[topic] += 1
 
         self._recording[topic] = self.create_subscription(
-            msg_type, topic, on_message, request_qos(offers), raw=True)
+            msg_type, topic, on_message, request_qos(offers), raw=True
+        )
         self.get_logger().info(f'recording {topic} [{type_name}]')
 
     @property
@@ -163,23 +176,34 @@ class Recorder(Node):
             return
         if self.stopped is None:
             self.stopped = error
-            self.get_logger().error(f'{error}; nothing more is recorded, and the bag keeps what '
-                                    f'was written (finished at exit)')
+            self.get_logger().error(
+                f'{error}; nothing more is recorded, and the bag keeps what '
+                f'was written (finished at exit)'
+            )
             for subscription in self._recording.values():
                 self.destroy_subscription(subscription)
-            self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+            self._diag_pub = self.create_publisher(
+                DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS
+            )
         now = time.monotonic()
         if now >= self._next_report:
             self._next_report = now + REPORT_PERIOD
             self._publish_error()
 
     def _publish_error(self) -> None:
-        values = {'path': str(self.writer.path), 'messages_written': str(self.writer.message_count),
-                  'messages_dropped': str(self.writer.dropped),
-                  'copies_dropped': str(sum(self.duplicates.values()))}
-        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=DIAGNOSTICS_STATUS,
-                                  message=self.stopped, hardware_id=self.get_name(),
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        values = {
+            'path': str(self.writer.path),
+            'messages_written': str(self.writer.message_count),
+            'messages_dropped': str(self.writer.dropped),
+            'copies_dropped': str(sum(self.duplicates.values())),
+        }
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.ERROR,
+            name=DIAGNOSTICS_STATUS,
+            message=self.stopped,
+            hardware_id=self.get_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._clock.now().to_msg()
         self._diag_pub.publish(msg)
@@ -187,32 +211,51 @@ class Recorder(Node):
     def summary(self) -> str:
         """The closing log line: what was received, dropped and written, and where."""
         copies = self.duplicates
-        dropped = (f'dropped {sum(copies.values())} re-sent copies '
-                   f'({", ".join(f"{t} {n}" for t, n in copies.items())}), ' if copies else '')
-        line = (f'received {sum(self.received.values())}, {dropped}wrote {self.writer.message_count} '
-                f'messages to {self.writer.path}')
+        dropped = (
+            f'dropped {sum(copies.values())} re-sent copies '
+            f'({", ".join(f"{t} {n}" for t, n in copies.items())}), '
+            if copies
+            else ''
+        )
+        line = (
+            f'received {sum(self.received.values())}, {dropped}wrote {self.writer.message_count} '
+            f'messages to {self.writer.path}'
+        )
         if self.writer.dropped:
-            line += f'; {self.writer.dropped} messages were not written ({self.stopped or self.writer.error})'
+            line += (
+                f'; {self.writer.dropped} messages were not written '
+                f'({self.stopped or self.writer.error})'
+            )
         return line
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog='ac_record', description=__doc__.split('\n\n')[0])
     parser.add_argument('topics', nargs='*', help='topics to record (default: the stack topics)')
-    parser.add_argument('-o', '--output',
-                        help='bag directory to create '
-                             '(default: rosbag2_YYYY_MM_DD-HH_MM_SS, local time)')
-    parser.add_argument('--overwrite', action='store_true',
-                        help='replace an earlier bag in the output directory (only the '
-                             "recorder's own files; a directory holding anything else is refused)")
+    parser.add_argument(
+        '-o',
+        '--output',
+        help='bag directory to create (default: rosbag2_YYYY_MM_DD-HH_MM_SS, local time)',
+    )
+    parser.add_argument(
+        '--overwrite',
+        action='store_true',
+        help='replace an earlier bag in the output directory (only the '
+        "recorder's own files; a directory holding anything else is refused)",
+    )
     parser.add_argument('-a', '--all', action='store_true', help='record every topic discovered')
-    parser.add_argument('--compression', choices=COMPRESSIONS, default='zstd',
-                        help='chunk compression (default zstd)')
-    parser.add_argument('--recover', metavar='DIR',
-                        help='rebuild the bag in DIR from a truncated file and exit')
+    parser.add_argument(
+        '--compression',
+        choices=COMPRESSIONS,
+        default='zstd',
+        help='chunk compression (default zstd)',
+    )
+    parser.add_argument(
+        '--recover', metavar='DIR', help='rebuild the bag in DIR from a truncated file and exit'
+    )
     args = parser.parse_args(list(argv))
     if args.recover is None and args.output is None:
-        args.output = default_bag_name()   # as `ros2 bag record` names a bag
+        args.output = default_bag_name()  # as `ros2 bag record` names a bag
     if args.all and args.topics:
         parser.error('--all and a topic list exclude each other')
     return args
@@ -230,7 +273,11 @@ def _drain(node: Recorder, executor) -> None:
     """After the signal: take what DDS has delivered already, until idle or DRAIN_SEC."""
     deadline = time.monotonic() + DRAIN_SEC
     last, idle_since = node.handled, time.monotonic()
-    while rclpy.ok() and time.monotonic() < deadline and time.monotonic() - idle_since < DRAIN_IDLE_SEC:
+    while (
+        rclpy.ok()
+        and time.monotonic() < deadline
+        and time.monotonic() - idle_since < DRAIN_IDLE_SEC
+    ):
         executor.spin_once(timeout_sec=DRAIN_IDLE_SEC / 4)
         if node.handled != last:
             last, idle_since = node.handled, time.monotonic()
@@ -243,15 +290,17 @@ def _close(node: Optional[Recorder], writer: BagWriter) -> None:
     if node is not None:
         logger.info(node.summary())
     if not writer.complete:
-        logger.error(f'the bag in {writer.bag_dir} is not finished ({writer.error}); rebuild it '
-                     f'with: ac_record --recover {writer.bag_dir}')
+        logger.error(
+            f'the bag in {writer.bag_dir} is not finished ({writer.error}); rebuild it '
+            f'with: ac_record --recover {writer.bag_dir}'
+        )
     elif writer.error is not None:
         logger.error(f'the bag in {writer.bag_dir} is complete but ends early: {writer.error}')
 
 
 def main(args=None) -> int:
     argv = sys.argv if args is None else list(args)
-    STOP.install()   # from here on a signal only sets the flag: the bag is always finished
+    STOP.install()  # from here on a signal only sets the flag: the bag is always finished
     problem = command_line_problem(argv)
     if problem is None:
         try:

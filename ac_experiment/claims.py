@@ -44,17 +44,27 @@ def _ratio_text(name: str, m: Metrics) -> str:
 
 def inside_bound(claim: Mapping[str, Any], runs: Mapping[str, Metrics]) -> ClaimResult:
     """Every |e_i|/ϑ_i < 1 over the whole run, for every named run (the DDCP, Eq. 9)."""
-    ok = all(_complete(runs[r]) and (ratio := max_ratio(runs[r])) is not None and ratio < 1.0
-             for r in claim['runs'])
-    return ClaimResult('inside_bound', claim.get('paper', ''), ok,
-                       '; '.join(_ratio_text(r, runs[r]) for r in claim['runs']))
+    ok = all(
+        _complete(runs[r]) and (ratio := max_ratio(runs[r])) is not None and ratio < 1.0
+        for r in claim['runs']
+    )
+    return ClaimResult(
+        'inside_bound',
+        claim.get('paper', ''),
+        ok,
+        '; '.join(_ratio_text(r, runs[r]) for r in claim['runs']),
+    )
 
 
 def leaves_bound(claim: Mapping[str, Any], runs: Mapping[str, Metrics]) -> ClaimResult:
     """Some |e_i| reaches ϑ_i in every named run."""
     ok = all((ratio := max_ratio(runs[r])) is not None and ratio >= 1.0 for r in claim['runs'])
-    return ClaimResult('leaves_bound', claim.get('paper', ''), ok,
-                       '; '.join(_ratio_text(r, runs[r]) for r in claim['runs']))
+    return ClaimResult(
+        'leaves_bound',
+        claim.get('paper', ''),
+        ok,
+        '; '.join(_ratio_text(r, runs[r]) for r in claim['runs']),
+    )
 
 
 def _total_variation(m: Metrics) -> Optional[float]:
@@ -68,19 +78,29 @@ def chatters_more(claim: Mapping[str, Any], runs: Mapping[str, Metrics]) -> Clai
     if tv is None or ref is None:
         return ClaimResult('chatters_more', claim.get('paper', ''), False, 'no inputs recorded')
     ratio = tv / ref if ref > 0 else float('inf')
-    return ClaimResult('chatters_more', claim.get('paper', ''), ratio >= float(claim['factor']),
-                       f"TV(u) {claim['run']} {tv:.4g} N·m/s vs {claim['than']} {ref:.4g} N·m/s: "
-                       f"{ratio:.1f}× (needs ≥ {claim['factor']}×)")
+    return ClaimResult(
+        'chatters_more',
+        claim.get('paper', ''),
+        ratio >= float(claim['factor']),
+        f"TV(u) {claim['run']} {tv:.4g} N·m/s vs {claim['than']} {ref:.4g} N·m/s: "
+        f"{ratio:.1f}× (needs ≥ {claim['factor']}×)",
+    )
 
 
 def w_above(claim: Mapping[str, Any], runs: Mapping[str, Metrics]) -> ClaimResult:
-    """min over the run of Assumption 1's W (Eq. 26) is above the level."""
+    """`min` over the run of Assumption 1's W (Eq. 26) is above the level."""
     w = runs[claim['run']].get('assumption_w')
     if w is None:
-        return ClaimResult('w_above', claim.get('paper', ''), False, 'W unavailable (no /ac/plant_truth)')
-    return ClaimResult('w_above', claim.get('paper', ''), w['min'] > float(claim['level']),
-                       f"{claim['run']}: W in [{w['min']:.4g}, {w['max']:.4g}], lowest at "
-                       f"{w['time_of_min_s']:.2f} s (needs > {claim['level']})")
+        return ClaimResult(
+            'w_above', claim.get('paper', ''), False, 'W unavailable (no /ac/plant_truth)'
+        )
+    return ClaimResult(
+        'w_above',
+        claim.get('paper', ''),
+        w['min'] > float(claim['level']),
+        f"{claim['run']}: W in [{w['min']:.4g}, {w['max']:.4g}], lowest at "
+        f"{w['time_of_min_s']:.2f} s (needs > {claim['level']})",
+    )
 
 
 CHECKS: Dict[str, Callable[[Mapping[str, Any], Mapping[str, Metrics]], ClaimResult]] = {

@@ -30,12 +30,22 @@ from typing import Any, Callable, Dict, List, Optional, TextIO
 from tqdm import tqdm
 
 from ac_common.domains import NoFreeDomain, claim_domains, release
-from ac_experiment.experiments import (Experiment, ExperimentError, Run, available, check_duration,
-                                       check_run_parameters, load_experiment, with_duration)
+from ac_experiment.experiments import (
+    Experiment,
+    ExperimentError,
+    Run,
+    available,
+    check_duration,
+    check_run_parameters,
+    load_experiment,
+    with_duration,
+)
 from ac_experiment.graph import NODE_MODULES, GraphSpec, run_graph
 from ac_experiment.outputs import OutputError, Outputs, prepare
 
-LOGGED_PROCESSES = tuple(NODE_MODULES) + ('ac_record',)  # run_graph writes logs/<run>/<process>.log
+LOGGED_PROCESSES = tuple(NODE_MODULES) + (
+    'ac_record',
+)  # run_graph writes logs/<run>/<process>.log
 
 PROGRESS = re.compile(r'simulated ([0-9.]+) s of ([0-9.]+) s')
 
@@ -45,7 +55,11 @@ def bag_name(run: Run) -> str:
 
 
 def run_duration(run: Run, override: Optional[float]) -> float:
-    return override if override is not None else float(run.parameters.get('ac_sim', {}).get('duration', 60.0))
+    return (
+        override
+        if override is not None
+        else float(run.parameters.get('ac_sim', {}).get('duration', 60.0))
+    )
 
 
 class Progress:
@@ -55,22 +69,34 @@ class Progress:
     so a log is not filled with carriage returns.
     """
 
-    LOG_PERIOD = 30.0   # s of wall time between plain lines when stderr is not a terminal
+    LOG_PERIOD = 30.0  # s of wall time between plain lines when stderr is not a terminal
     BAR_FORMAT = '{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]{postfix}'
 
-    def __init__(self, runs: List[Run], out_dir: Path, durations: Dict[str, float],
-                 stream: Optional[TextIO] = None, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        runs: List[Run],
+        out_dir: Path,
+        durations: Dict[str, float],
+        stream: Optional[TextIO] = None,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         self.runs, self.out_dir, self.durations = runs, out_dir, durations
         self.done: Dict[str, str] = {}
         self.started: Dict[str, bool] = {}
         self.stream = stream if stream is not None else sys.stderr
         self.tty = self.stream.isatty()
         self.total = sum(durations.values())
-        self.bar = tqdm(total=self.total, unit='sim s', file=self.stream, dynamic_ncols=True,
-                        bar_format=self.BAR_FORMAT, disable=not self.tty)
+        self.bar = tqdm(
+            total=self.total,
+            unit='sim s',
+            file=self.stream,
+            dynamic_ncols=True,
+            bar_format=self.BAR_FORMAT,
+            disable=not self.tty,
+        )
         self.clock = clock
         self._start = clock()
-        self._last_print: Optional[float] = None   # the first call prints
+        self._last_print: Optional[float] = None  # the first call prints
 
     def simulated(self, run: Run) -> float:
         log = self.out_dir / 'logs' / bag_name(run) / 'ac_sim.log'
@@ -82,20 +108,31 @@ class Progress:
 
     def _progress(self) -> float:
         """Simulated seconds so far: a finished run counts whole, a running one to its log."""
-        return sum(self.durations[r.run_id] if r.run_id in self.done else self.simulated(r)
-                   for r in self.runs)
+        return sum(
+            self.durations[r.run_id] if r.run_id in self.done else self.simulated(r)
+            for r in self.runs
+        )
 
     def _postfix(self) -> str:
-        active = [f'{r.run_id} {self.simulated(r):.0f}/{self.durations[r.run_id]:.0f} s'
-                  for r in self.runs if self.started.get(r.run_id) and r.run_id not in self.done]
+        active = [
+            f'{r.run_id} {self.simulated(r):.0f}/{self.durations[r.run_id]:.0f} s'
+            for r in self.runs
+            if self.started.get(r.run_id) and r.run_id not in self.done
+        ]
         runs = f'runs {len(self.done)}/{len(self.runs)}'
         return runs + (' · ' + ', '.join(active) if active else '')
 
     def line(self) -> str:
         """The plain-text line: the bar, simulated seconds, elapsed < ETA, runs."""
         done = min(self._progress(), self.total)
-        return tqdm.format_meter(done, self.total, self.clock() - self._start, ncols=100,
-                                 bar_format=self.BAR_FORMAT, postfix=self._postfix())
+        return tqdm.format_meter(
+            done,
+            self.total,
+            self.clock() - self._start,
+            ncols=100,
+            bar_format=self.BAR_FORMAT,
+            postfix=self._postfix(),
+        )
 
     def show(self, final: bool = False) -> None:
         if self.tty:
@@ -121,11 +158,15 @@ def check_runs(experiment: Experiment, duration: Optional[float]) -> None:
         try:
             check_run_parameters(with_duration(run.parameters, duration))
         except ExperimentError as exc:
-            raise ExperimentError(f'run {run.run_id} with --duration {duration:g}: {exc}') from None
+            raise ExperimentError(
+                f'run {run.run_id} with --duration {duration:g}: {exc}'
+            ) from None
 
 
 def figure_files(experiment: Experiment) -> List[str]:
-    return [f['file'] for f in experiment.figures] + [f for s in experiment.sections for f in figure_files(s)]
+    return [f['file'] for f in experiment.figures] + [
+        f for s in experiment.sections for f in figure_files(s)
+    ]
 
 
 def experiment_outputs(experiment: Experiment, out_dir: Path) -> Outputs:
@@ -133,7 +174,9 @@ def experiment_outputs(experiment: Experiment, out_dir: Path) -> Outputs:
     outputs = Outputs(out_dir)
     for name in ['metrics.json', 'report.md'] + figure_files(experiment):
         path = out_dir / name
-        if path.resolve().is_relative_to(out_dir.resolve()):  # a figure named ../x is not ours to remove
+        if path.resolve().is_relative_to(
+            out_dir.resolve()
+        ):  # a figure named ../x is not ours to remove
             outputs.add_file(path)
     logs = out_dir / 'logs'
     for run in experiment.runs:
@@ -146,7 +189,9 @@ def experiment_outputs(experiment: Experiment, out_dir: Path) -> Outputs:
     return outputs
 
 
-def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float], overwrite: bool = False) -> int:
+def run_experiment(
+    name: str, out: Path, jobs: int, duration: Optional[float], overwrite: bool = False
+) -> int:
     experiment = load_experiment(name)
     check_runs(experiment, duration)
     out_dir = out / experiment.name
@@ -165,7 +210,10 @@ def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float], o
     bags: Dict[str, Path] = {}
     failures: Dict[str, str] = {}
     lock = threading.Lock()
-    print(f'ac_experiment: {experiment.description}: {len(runs)} runs, {jobs} at a time → {out_dir}', flush=True)
+    print(
+        f'ac_experiment: {experiment.description}: {len(runs)} runs, {jobs} at a time → {out_dir}',
+        flush=True,
+    )
 
     def one(run: Run) -> None:
         params_file = out_dir / 'logs' / f'{bag_name(run)}.params.yaml'
@@ -173,15 +221,23 @@ def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float], o
         bag_dir = out_dir / bag_name(run)
         overrides = {'ac_sim': {'duration': duration}} if duration is not None else {}
         progress.started[run.run_id] = True
-        result = run_graph(GraphSpec(params_file=params_file, overrides=overrides, bag_dir=bag_dir,
-                                     log_dir=out_dir / 'logs' / bag_name(run), domain_id=domains[run.run_id],
-                                     timeout_sec=120.0 + 20.0 * durations[run.run_id]))
+        result = run_graph(
+            GraphSpec(
+                params_file=params_file,
+                overrides=overrides,
+                bag_dir=bag_dir,
+                log_dir=out_dir / 'logs' / bag_name(run),
+                domain_id=domains[run.run_id],
+                timeout_sec=120.0 + 20.0 * durations[run.run_id],
+            )
+        )
         if not result.ok:
             with lock:
                 failures[run.run_id] = result.describe_failure()
                 progress.done[run.run_id] = 'failed'
             return
         from ac_analysis.analyze import analyze
+
         try:
             doc = analyze([bag_dir], [run.label], params_file, regression=True, plot=None)
         except (OSError, ValueError) as exc:
@@ -208,15 +264,27 @@ def run_experiment(name: str, out: Path, jobs: int, duration: Optional[float], o
     release(domains.values())
 
     from ac_experiment.report import write_report
+
     claims = write_report(experiment, metrics, bags, out_dir, failures)
-    (out_dir / 'metrics.json').write_text(json.dumps(
-        {'experiment': experiment.name, 'runs': [metrics.get(r.run_id) for r in runs], 'claims': claims,
-         'failures': failures}, indent=2) + '\n')
+    (out_dir / 'metrics.json').write_text(
+        json.dumps(
+            {
+                'experiment': experiment.name,
+                'runs': [metrics.get(r.run_id) for r in runs],
+                'claims': claims,
+                'failures': failures,
+            },
+            indent=2,
+        )
+        + '\n'
+    )
     results = [c for cs in claims.values() for c in cs]
     for c in results:
         print(f"  {'PASS' if c['passed'] else 'FAIL'}  {c['paper']}\n        {c['measured']}")
-    print(f'ac_experiment: {sum(c["passed"] for c in results)}/{len(results)} claims PASS; '
-          f'report: {out_dir / "report.md"}')
+    print(
+        f'ac_experiment: {sum(c["passed"] for c in results)}/{len(results)} claims PASS; '
+        f'report: {out_dir / "report.md"}'
+    )
     if failures:
         for run_id, why in failures.items():
             print(f'ac_experiment: run {run_id} failed: {why}', file=sys.stderr)
@@ -229,14 +297,27 @@ def main(argv: Optional[List[str]] = None) -> int:
     sub = parser.add_subparsers(dest='command', required=True)
     sub.add_parser('list', help='the experiments in config/experiments')
     run = sub.add_parser('run', help='run an experiment and write its report')
-    run.add_argument('name', help='experiment name (config/experiments/<name>.yaml) or a path to one')
-    run.add_argument('--out', type=Path, default=Path('bags'), help='output directory (default: bags)')
-    run.add_argument('--jobs', type=int, default=os.cpu_count() or 1, help='runs in parallel (default: cores)')
-    run.add_argument('--duration', type=float, default=None,
-                     help='simulated seconds per run, overriding the params (for a quick look)')
-    run.add_argument('--overwrite', action='store_true',
-                     help='replace what an earlier run wrote to <out>/<name> (bags, logs, metrics.json, '
-                          'report.md, figures); other files stay')
+    run.add_argument(
+        'name', help='experiment name (config/experiments/<name>.yaml) or a path to one'
+    )
+    run.add_argument(
+        '--out', type=Path, default=Path('bags'), help='output directory (default: bags)'
+    )
+    run.add_argument(
+        '--jobs', type=int, default=os.cpu_count() or 1, help='runs in parallel (default: cores)'
+    )
+    run.add_argument(
+        '--duration',
+        type=float,
+        default=None,
+        help='simulated seconds per run, overriding the params (for a quick look)',
+    )
+    run.add_argument(
+        '--overwrite',
+        action='store_true',
+        help='replace what an earlier run wrote to <out>/<name> (bags, logs, metrics.json, '
+        'report.md, figures); other files stay',
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if args.command == 'run' and args.jobs < 1:

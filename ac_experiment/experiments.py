@@ -16,17 +16,30 @@ from typing import Any, Dict, List, Mapping, Optional
 
 import yaml
 
-from ac_common.parameter_spec import ParameterValueError, check_value, is_ros_parameter, node_parameters, resolve
+from ac_common.parameter_spec import (
+    ParameterValueError,
+    check_value,
+    is_ros_parameter,
+    node_parameters,
+    resolve,
+)
 from ac_common.params_file import params_file_problem
 from ac_common.paths import share_path
 from ac_controller.parameters import CONTROLLER_SPECS, build_law, check_adaptation_step
 from ac_sim.parameters import SIM_SPECS, build_options, build_plant
 from ac_trajectory.parameters import TRAJECTORY_SPECS, build_trajectory
 
-NODE_SPECS = {'ac_sim': SIM_SPECS, 'ac_trajectory': TRAJECTORY_SPECS, 'ac_controller': CONTROLLER_SPECS}
+NODE_SPECS = {
+    'ac_sim': SIM_SPECS,
+    'ac_trajectory': TRAJECTORY_SPECS,
+    'ac_controller': CONTROLLER_SPECS,
+}
 # What each node builds from its values at start-up; a run checks the same before it starts.
-NODE_BUILDERS = {'ac_sim': lambda v: (build_plant(v), build_options(v)), 'ac_trajectory': build_trajectory,
-                 'ac_controller': build_law}
+NODE_BUILDERS = {
+    'ac_sim': lambda v: (build_plant(v), build_options(v)),
+    'ac_trajectory': build_trajectory,
+    'ac_controller': build_law,
+}
 # Parameters rclpy itself declares; a params file may set them (and qos_overrides.*).
 ROS_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
 DURATION_SPEC = next(s for s in SIM_SPECS if s.name == 'duration')
@@ -51,8 +64,10 @@ class Run:
     parameters: Dict[str, Dict[str, Any]]  # node name → ros__parameters
 
     def params_yaml(self) -> str:
-        return yaml.safe_dump({node: {'ros__parameters': values} for node, values in self.parameters.items()},
-                              sort_keys=False)
+        return yaml.safe_dump(
+            {node: {'ros__parameters': values} for node, values in self.parameters.items()},
+            sort_keys=False,
+        )
 
     def controller_parameters(self) -> Dict[str, Any]:
         return dict(self.parameters.get('ac_controller', {}))
@@ -79,8 +94,9 @@ def available() -> List[str]:
     return sorted(p.stem for p in experiments_dir().glob('*.yaml'))
 
 
-def load_experiment(name_or_path: str, *, _stack: Optional[List[str]] = None,
-                    _directory: Optional[Path] = None) -> Experiment:
+def load_experiment(
+    name_or_path: str, *, _stack: Optional[List[str]] = None, _directory: Optional[Path] = None
+) -> Experiment:
     """Load and check an experiment by name (config/experiments/<name>.yaml) or path.
 
     Included names are looked up beside the including file.
@@ -90,7 +106,9 @@ def load_experiment(name_or_path: str, *, _stack: Optional[List[str]] = None,
         path = (_directory or experiments_dir()) / f'{name_or_path}.yaml'
     if not path.is_file():
         if path.suffix or path.exists():
-            raise ExperimentError(f'experiment file {path}: {"not a file" if path.exists() else "no such file"}')
+            raise ExperimentError(
+                f'experiment file {path}: {"not a file" if path.exists() else "no such file"}'
+            )
         raise ExperimentError(f'no experiment {name_or_path!r}; known: {", ".join(available())}')
     name = path.stem
     stack = (_stack or []) + [name]
@@ -102,7 +120,9 @@ def load_experiment(name_or_path: str, *, _stack: Optional[List[str]] = None,
         raise ExperimentError(f'{path}: unknown keys {sorted(unknown)}')
     for key in ('include', 'runs', 'claims', 'figures'):
         if not isinstance(doc.get(key) or [], list):
-            raise ExperimentError(f'{path}: {key!r} must be a list, got {type(doc[key]).__name__} {doc[key]!r}')
+            raise ExperimentError(
+                f'{path}: {key!r} must be a list, got {type(doc[key]).__name__} {doc[key]!r}'
+            )
     exp = Experiment(name, str(doc.get('description', name)))
     for included in doc.get('include') or []:
         section = load_experiment(str(included), _stack=stack, _directory=path.parent)
@@ -116,16 +136,30 @@ def load_experiment(name_or_path: str, *, _stack: Optional[List[str]] = None,
         ids = [r.run_id for r in section.runs]
         if len(set(ids)) != len(ids):
             raise ExperimentError(f'{path}: run names repeat: {ids}')
-        section.claims = [_claim(path, c, set(r.run_id.split('/', 1)[1] for r in section.runs))
-                          for c in doc.get('claims') or []]
+        section.claims = [
+            _claim(path, c, set(r.run_id.split('/', 1)[1] for r in section.runs))
+            for c in doc.get('claims') or []
+        ]
         section.figures = list(doc.get('figures') or [])
         for fig in section.figures:
             if not isinstance(fig, dict) or not isinstance(fig.get('runs', []), list):
-                raise ExperimentError(f'{path}: figure {fig!r}: needs kind, runs (a list) and file')
-            missing = [r for r in fig.get('runs', []) if r not in {x.run_id.split('/', 1)[1] for x in section.runs}]
-            if missing or fig.get('kind') not in ('comparison', 'assumption_w') or not fig.get('file'):
-                raise ExperimentError(f'{path}: figure {fig!r}: needs kind comparison|assumption_w, a file '
-                                      f'and known runs (unknown: {missing})')
+                raise ExperimentError(
+                    f'{path}: figure {fig!r}: needs kind, runs (a list) and file'
+                )
+            missing = [
+                r
+                for r in fig.get('runs', [])
+                if r not in {x.run_id.split('/', 1)[1] for x in section.runs}
+            ]
+            if (
+                missing
+                or fig.get('kind') not in ('comparison', 'assumption_w')
+                or not fig.get('file')
+            ):
+                raise ExperimentError(
+                    f'{path}: figure {fig!r}: needs kind comparison|assumption_w, a file '
+                    f'and known runs (unknown: {missing})'
+                )
         exp.sections.append(section)
         exp.runs += section.runs
     if not exp.runs:
@@ -138,24 +172,30 @@ def _read_experiment(path: Path) -> Dict[str, Any]:
     try:
         doc = yaml.safe_load(path.read_text(encoding='utf-8'))
     except (OSError, UnicodeDecodeError) as exc:
-        raise ExperimentError(f'experiment file {path}: cannot be read ({getattr(exc, "strerror", None) or exc})') \
-            from None
+        raise ExperimentError(
+            f'experiment file {path}: cannot be read ({getattr(exc, "strerror", None) or exc})'
+        ) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
         problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
-        raise ExperimentError(f'experiment file {path}: malformed YAML ({problem}{where})') from None
+        raise ExperimentError(
+            f'experiment file {path}: malformed YAML ({problem}{where})'
+        ) from None
     if doc is None:
         return {}
     if not isinstance(doc, dict):
-        raise ExperimentError(f'experiment file {path}: the top level is a {type(doc).__name__}, not a mapping '
-                              f'of description, params_file, runs, claims, figures, include')
+        raise ExperimentError(
+            f'experiment file {path}: the top level is a {type(doc).__name__}, not a mapping '
+            f'of description, params_file, runs, claims, figures, include'
+        )
     return doc
 
 
 def read_params_file(params_file: Path) -> Dict[str, Dict[str, Any]]:
-    """{node: ros__parameters} for the three nodes from a ROS 2 params file ('/**' applies to each).
+    """{node: ros__parameters} for the three nodes from a ROS 2 params file.
 
+    '/**' applies to each.
     ExperimentError, naming the file, for a missing, malformed or misshapen file (the
     same checks a node makes before rclpy reads it) and for a section of an unknown node.
     """
@@ -165,8 +205,10 @@ def read_params_file(params_file: Path) -> Dict[str, Dict[str, Any]]:
     data = yaml.safe_load(Path(params_file).read_text(encoding='utf-8')) or {}
     unknown = [key for key in data if key != '/**' and str(key).lstrip('/') not in NODE_SPECS]
     if unknown:
-        raise ExperimentError(f'params file {params_file}: unknown node {unknown[0]!r}; known: '
-                              f'{", ".join(NODE_SPECS)} (and /** for all)')
+        raise ExperimentError(
+            f'params file {params_file}: unknown node {unknown[0]!r}; known: '
+            f'{", ".join(NODE_SPECS)} (and /** for all)'
+        )
     try:
         return {node: node_parameters(data, node) for node in NODE_SPECS}
     except ValueError as exc:
@@ -184,20 +226,28 @@ def _base_parameters(path: Path, params_file: Optional[str]) -> Dict[str, Dict[s
         raise ExperimentError(f'{path}: {exc}') from None
 
 
-def _run(path: Path, experiment: str, base: Mapping[str, Dict[str, Any]], entry: Any, index: int) -> Run:
+def _run(
+    path: Path, experiment: str, base: Mapping[str, Dict[str, Any]], entry: Any, index: int
+) -> Run:
     if not isinstance(entry, dict) or 'name' not in entry:
         raise ExperimentError(f'{path}: run #{index + 1} needs a name')
     params = copy.deepcopy(dict(base))
     node_overrides = entry.get('parameters') or {}
     if not isinstance(node_overrides, dict):
-        raise ExperimentError(f'{path}: run {entry["name"]!r}: parameters must map node names to parameters')
+        raise ExperimentError(
+            f'{path}: run {entry["name"]!r}: parameters must map node names to parameters'
+        )
     for node, overrides in node_overrides.items():
         if node not in NODE_SPECS:
-            raise ExperimentError(f'{path}: run {entry["name"]!r}: unknown node {node!r}; '
-                                  f'known: {", ".join(NODE_SPECS)}')
+            raise ExperimentError(
+                f'{path}: run {entry["name"]!r}: unknown node {node!r}; '
+                f'known: {", ".join(NODE_SPECS)}'
+            )
         if not isinstance(overrides or {}, dict):
-            raise ExperimentError(f'{path}: run {entry["name"]!r}, node {node}: expected a mapping of '
-                                  f'parameter names to values, got {overrides!r}')
+            raise ExperimentError(
+                f'{path}: run {entry["name"]!r}, node {node}: expected a mapping of '
+                f'parameter names to values, got {overrides!r}'
+            )
         params.setdefault(node, {}).update(overrides or {})
     try:
         check_run_parameters(params)
@@ -237,7 +287,9 @@ def check_duration(duration: float) -> float:
         raise ExperimentError(f'--duration {duration:g}: {exc} simulated seconds') from None
 
 
-def with_duration(params: Mapping[str, Mapping[str, Any]], duration: Optional[float]) -> Dict[str, Dict[str, Any]]:
+def with_duration(
+    params: Mapping[str, Mapping[str, Any]], duration: Optional[float]
+) -> Dict[str, Dict[str, Any]]:
     """A copy of a run's parameters with the plant's duration overridden (None: unchanged)."""
     out = {node: dict(values) for node, values in params.items()}
     if duration is not None:
@@ -252,15 +304,19 @@ def check_initial_error(params: Mapping[str, Mapping[str, Any]]) -> None:
     controller's ϑ0), so this is checked where a run is put together.
     """
     sim = resolve(SIM_SPECS, node_values(params.get('ac_sim', {})))
-    trajectory = build_trajectory(resolve(TRAJECTORY_SPECS, node_values(params.get('ac_trajectory', {}))))
+    trajectory = build_trajectory(
+        resolve(TRAJECTORY_SPECS, node_values(params.get('ac_trajectory', {})))
+    )
     controller = resolve(CONTROLLER_SPECS, node_values(params.get('ac_controller', {})))
     reference = trajectory.sample(0.0).position
     for i in range(2):
         error_deg = abs(sim['initial_position_deg'][i] - math.degrees(reference[i]))
         if error_deg >= controller['bound_initial_deg'][i]:
             raise ExperimentError(
-                f"parameter 'bound_initial_deg'[{i}] = {controller['bound_initial_deg'][i]!r} must exceed "
-                f'|q(0) − P(0)| = {error_deg:.6g}° of joint {i + 1}: the bound is left before the start')
+                f"parameter 'bound_initial_deg'[{i}] = {controller['bound_initial_deg'][i]!r} "
+                f'must exceed |q(0) − P(0)| = {error_deg:.6g}° of joint {i + 1}: '
+                'the bound is left before the start'
+            )
 
 
 CLAIM_FIELDS = {
@@ -274,7 +330,9 @@ CLAIM_FIELDS = {
 def _claim(path: Path, claim: Any, run_names: set) -> Dict[str, Any]:
     check = claim.get('check') if isinstance(claim, dict) else None
     if check not in CLAIM_FIELDS:
-        raise ExperimentError(f'{path}: claim {claim!r}: check must be one of {sorted(CLAIM_FIELDS)}')
+        raise ExperimentError(
+            f'{path}: claim {claim!r}: check must be one of {sorted(CLAIM_FIELDS)}'
+        )
     missing = CLAIM_FIELDS[check] - set(claim)
     if missing:
         raise ExperimentError(f'{path}: claim {check}: needs {sorted(missing)}')

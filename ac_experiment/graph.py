@@ -26,7 +26,9 @@ NODE_MODULES = {
 RECORDER_MODULE = 'ac_bag.record_node'
 
 
-def graph_environment(domain_id: Optional[int] = None, base: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
+def graph_environment(
+    domain_id: Optional[int] = None, base: Optional[Mapping[str, str]] = None
+) -> Dict[str, str]:
     """The environment of a run: loopback-only discovery unless set, a domain if given."""
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -49,8 +51,9 @@ def ros_value(value) -> str:
     return str(value)
 
 
-def node_command(node: str, params_file: Optional[Path] = None,
-                 overrides: Optional[Mapping[str, object]] = None) -> List[str]:
+def node_command(
+    node: str, params_file: Optional[Path] = None, overrides: Optional[Mapping[str, object]] = None
+) -> List[str]:
     cmd = [sys.executable, '-m', NODE_MODULES[node], '--ros-args']
     if params_file is not None:
         cmd += ['--params-file', str(params_file)]
@@ -82,7 +85,10 @@ class GraphResult:
         for name in bad:
             log = self.log_dir / f'{name}.log'
             if log.exists():
-                tails.append(f'--- {log} ---\n' + '\n'.join(log.read_text(errors='replace').splitlines()[-15:]))
+                tails.append(
+                    f'--- {log} ---\n'
+                    + '\n'.join(log.read_text(errors='replace').splitlines()[-15:])
+                )
         return '\n'.join([msg] + tails)
 
 
@@ -109,7 +115,9 @@ def _stop(proc: subprocess.Popen, timeout_sec: float = 15.0) -> Optional[int]:
     return proc.returncode
 
 
-def run_graph(spec: GraphSpec, nodes: Sequence[str] = ('ac_trajectory', 'ac_controller', 'ac_sim')) -> GraphResult:
+def run_graph(
+    spec: GraphSpec, nodes: Sequence[str] = ('ac_trajectory', 'ac_controller', 'ac_sim')
+) -> GraphResult:
     """Run the graph until the plant exits (or the timeout), then stop everything."""
     env = graph_environment(spec.domain_id)
     spec.log_dir.mkdir(parents=True, exist_ok=True)
@@ -119,15 +127,24 @@ def run_graph(spec: GraphSpec, nodes: Sequence[str] = ('ac_trajectory', 'ac_cont
     def start(name: str, cmd: List[str]) -> None:
         log = open(spec.log_dir / f'{name}.log', 'w')
         logs.append(log)
-        procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                       stdin=subprocess.DEVNULL)
+        procs[name] = subprocess.Popen(
+            cmd, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+        )
 
     t0 = time.monotonic()
     timed_out = False
     try:
         if spec.bag_dir is not None:
-            recorder = [sys.executable, '-m', RECORDER_MODULE, '-o', str(spec.bag_dir), '--ros-args',
-                        '-p', 'use_sim_time:=true']
+            recorder = [
+                sys.executable,
+                '-m',
+                RECORDER_MODULE,
+                '-o',
+                str(spec.bag_dir),
+                '--ros-args',
+                '-p',
+                'use_sim_time:=true',
+            ]
             start('ac_record', recorder)
         for name in nodes:
             start(name, node_command(name, spec.params_file, spec.overrides.get(name)))
@@ -138,7 +155,9 @@ def run_graph(spec: GraphSpec, nodes: Sequence[str] = ('ac_trajectory', 'ac_cont
             timed_out = True
         wall = time.monotonic() - t0
         codes: Dict[str, Optional[int]] = {}
-        for name in [n for n in procs if n != 'ac_record'] + (['ac_record'] if 'ac_record' in procs else []):
+        for name in [n for n in procs if n != 'ac_record'] + (
+            ['ac_record'] if 'ac_record' in procs else []
+        ):
             codes[name] = _stop(procs[name])
     finally:
         for proc in procs.values():

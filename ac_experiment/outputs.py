@@ -1,7 +1,8 @@
 """What `ac_run` and `ac_experiment` write, so that `--overwrite` removes that and nothing else.
 
-A bag directory holds what the recorder writes (metadata.yaml, the .mcap file and the
-copies `ac_record --recover` leaves beside it) and, for `ac_run`, what the analysis adds
+A bag directory holds what the recorder writes (metadata.yaml, the .mcap file, the
+copies `ac_record --recover` leaves beside it and what a killed recorder leaves: the
+same names as `ac_record --overwrite` removes) and, for `ac_run`, what the analysis adds
 (metrics.json, plot.png).  The recorder needs an empty directory, so a bag directory that
 holds anything else is refused, and nothing is removed.  Every other output is a single
 file the tool names; a directory is removed only once it is empty.  No ROS import.
@@ -9,13 +10,14 @@ file the tool names; a directory is removed only once it is empty.  No ROS impor
 
 from __future__ import annotations
 
-import fnmatch
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, List, Sequence
 
-BAG_FILES = ('metadata.yaml', '*.mcap', '*.mcap.truncated', '*.mcap.recovering')
-RUN_FILES = BAG_FILES + ('metrics.json', 'plot.png')
+from ac_bag.bag_dir import recorder_files
+
+# What ac_run's analysis adds to its bag directory, beside the recorder's own files.
+ANALYSIS_FILES = ('metrics.json', 'plot.png')
 SHOWN = 5  # entries named in a message
 
 
@@ -30,7 +32,10 @@ def _names(paths: Sequence[Path], root: Path) -> str:
 
 @dataclass
 class Outputs:
-    """The tool's own outputs under `root` that exist now: files, then directories to remove if empty."""
+    """The tool's own outputs under `root` that exist now.
+
+    Files, then directories to remove if empty.
+    """
 
     root: Path
     files: List[Path] = field(default_factory=list)
@@ -49,20 +54,25 @@ class Outputs:
         if path.is_dir() and not path.is_symlink():
             self.dirs.append(path)
 
-    def add_bag(self, bag_dir: Path, patterns: Iterable[str] = BAG_FILES) -> None:
-        """A bag directory: its own files, or OutputError naming what else is in it."""
+    def add_bag(self, bag_dir: Path, extra: Iterable[str] = ()) -> None:
+        """A bag directory: its own files, or OutputError naming what else is in it.
+
+        Its own files are those the recorder writes into it (`recorder_files`) and `extra`.
+        """
         if not (bag_dir.exists() or bag_dir.is_symlink()):
             return
         if not bag_dir.is_dir() or bag_dir.is_symlink():
             raise OutputError(f'{bag_dir} exists and is not a bag directory; not removed')
-        patterns = tuple(patterns)
+        names = set(recorder_files(bag_dir)) | set(extra)
         own, foreign = [], []
         for entry in sorted(bag_dir.iterdir()):
-            mine = entry.is_file() and any(fnmatch.fnmatch(entry.name, p) for p in patterns)
+            mine = entry.name in names and entry.is_file()
             (own if mine else foreign).append(entry)
         if foreign:
-            raise OutputError(f'{bag_dir} holds files this tool does not write ({_names(foreign, bag_dir)}); '
-                              f'nothing was removed: move them, or choose another output name')
+            raise OutputError(
+                f'{bag_dir} holds files this tool does not write ({_names(foreign, bag_dir)}); '
+                f'nothing was removed: move them, or choose another output name'
+            )
         self.files += own
         self.dirs.append(bag_dir)
 
@@ -79,13 +89,16 @@ class Outputs:
 
 
 def prepare(outputs: Outputs, overwrite: bool, hint: str) -> None:
-    """Refuse existing outputs without --overwrite (as `ros2 bag record` does); remove them with it.
+    """Refuse existing outputs without --overwrite; remove them with it.
 
+    As `ros2 bag record` does.
     Call after every other check: this is the first thing that touches the disk.
     """
     if not outputs.exist:
         return
     if not overwrite:
-        raise OutputError(f'{outputs.root} holds the outputs of an earlier run ({outputs.describe()}); '
-                          f'pass --overwrite to replace them, or {hint}')
+        raise OutputError(
+            f'{outputs.root} holds the outputs of an earlier run ({outputs.describe()}); '
+            f'pass --overwrite to replace them, or {hint}'
+        )
     outputs.remove()

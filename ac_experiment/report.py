@@ -28,9 +28,12 @@ def _replayed(regression) -> str:
 
 
 def run_table(runs: Sequence[Run], metrics: Mapping[str, Mapping[str, Any]]) -> List[str]:
-    rows = ['| run | controller | plant | max e/ϑ main | max e/ϑ aux | left bound at [s] | rms e main [°] | '
-            'rms e aux [°] | max abs u main [N·m] | TV(u) [N·m/s] | α̃ max | W min | law replayed |',
-            '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    rows = [
+        '| run | controller | plant | max e/ϑ main | max e/ϑ aux | left bound at [s] '
+        '| rms e main [°] | rms e aux [°] | max abs u main [N·m] | TV(u) [N·m/s] | α̃ max | W min '
+        '| law replayed |',
+        '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |',
+    ]
     for run in runs:
         m = metrics.get(run.run_id)
         ctrl = run.parameters.get('ac_controller', {}).get('controller_type', 'adcbc')
@@ -39,20 +42,29 @@ def run_table(runs: Sequence[Run], metrics: Mapping[str, Mapping[str, Any]]) -> 
             rows.append(f'| {run.label} | {ctrl} | {plant} | run failed | | | | | | | | | |')
             continue
         j1, j2 = m['joints']
-        crossings = [j['first_bound_crossing_s'] for j in m['joints'] if j['first_bound_crossing_s'] is not None]
+        crossings = [
+            j['first_bound_crossing_s']
+            for j in m['joints']
+            if j['first_bound_crossing_s'] is not None
+        ]
         tv = sum(j['chattering_Nm_per_s'] or 0.0 for j in m['joints'])
         alpha = m.get('alpha_range') or {}
         alpha_max = max((a['max'] for a in alpha.values()), default=None)
         w = m.get('assumption_w')
-        rows.append(f"| {run.label} | {ctrl} | {plant} | {_fmt(j1['max_bound_ratio'])} | "
-                    f"{_fmt(j2['max_bound_ratio'])} | {_fmt(min(crossings) if crossings else None, '.2f')} | "
-                    f"{_fmt(j1['rms_error_deg'], '.4f')} | {_fmt(j2['rms_error_deg'], '.4f')} | "
-                    f"{_fmt(j1['max_abs_u_Nm'], '.4g')} | {tv:.4g} | {_fmt(alpha_max, '.3g')} | "
-                    f"{_fmt(None if w is None else w['min'], '.3f')} | {_replayed(m.get('regression'))} |")
+        rows.append(
+            f"| {run.label} | {ctrl} | {plant} | {_fmt(j1['max_bound_ratio'])} | "
+            f"{_fmt(j2['max_bound_ratio'])} | "
+            f"{_fmt(min(crossings) if crossings else None, '.2f')} | "
+            f"{_fmt(j1['rms_error_deg'], '.4f')} | {_fmt(j2['rms_error_deg'], '.4f')} | "
+            f"{_fmt(j1['max_abs_u_Nm'], '.4g')} | {tv:.4g} | {_fmt(alpha_max, '.3g')} | "
+            f"{_fmt(None if w is None else w['min'], '.3f')} | {_replayed(m.get('regression'))} |"
+        )
     return rows
 
 
-def section_claims(section: Experiment, metrics: Mapping[str, Mapping[str, Any]]) -> List[ClaimResult]:
+def section_claims(
+    section: Experiment, metrics: Mapping[str, Mapping[str, Any]]
+) -> List[ClaimResult]:
     """The section's claims, with its local run names mapped to the runs' metrics."""
     local = {r.run_id.split('/', 1)[1]: metrics.get(r.run_id) for r in section.runs}
     results = []
@@ -60,8 +72,14 @@ def section_claims(section: Experiment, metrics: Mapping[str, Mapping[str, Any]]
         named = list(claim.get('runs', [])) + [claim[k] for k in ('run', 'than') if k in claim]
         failed = [r for r in named if local.get(r) is None]
         if failed:
-            results.append(ClaimResult(claim['check'], claim.get('paper', ''), False,
-                                       f'runs without results: {failed}'))
+            results.append(
+                ClaimResult(
+                    claim['check'],
+                    claim.get('paper', ''),
+                    False,
+                    f'runs without results: {failed}',
+                )
+            )
         else:
             results.extend(evaluate([claim], local))
     return results
@@ -70,6 +88,7 @@ def section_claims(section: Experiment, metrics: Mapping[str, Mapping[str, Any]]
 def write_figures(section: Experiment, bags: Mapping[str, Path], out_dir: Path) -> List[Path]:
     """The section's figures as PNG files in out_dir (matplotlib imported only here)."""
     import matplotlib
+
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
@@ -93,8 +112,12 @@ def write_figures(section: Experiment, bags: Mapping[str, Path], out_dir: Path) 
                 w = assumption_margin(rec, controller_parameters(run))
                 if w is not None:
                     ax.plot(w[0], w[1], label=run.label, linewidth=1.2)
-            ax.axhline(-0.5, color='k', linestyle='--', linewidth=0.8, label='−0.5 (paper, Fig. 8a)')
-            ax.axhline(-1.0, color='r', linestyle=':', linewidth=0.8, label='−1: Assumption 1 fails')
+            ax.axhline(
+                -0.5, color='k', linestyle='--', linewidth=0.8, label='−0.5 (paper, Fig. 8a)'
+            )
+            ax.axhline(
+                -1.0, color='r', linestyle=':', linewidth=0.8, label='−1: Assumption 1 fails'
+            )
             ax.set_xlabel('t [s]')
             ax.set_ylabel('W [–]')
             ax.set_title(fig.get('title', "Assumption 1's W (Eq. 26)"))
@@ -119,13 +142,22 @@ def sections(experiment: Experiment) -> List[Experiment]:
     return out
 
 
-def write_report(experiment: Experiment, metrics: Mapping[str, Mapping[str, Any]], bags: Mapping[str, Path],
-                 out_dir: Path, failures: Mapping[str, str]) -> Dict[str, Any]:
+def write_report(
+    experiment: Experiment,
+    metrics: Mapping[str, Mapping[str, Any]],
+    bags: Mapping[str, Path],
+    out_dir: Path,
+    failures: Mapping[str, str],
+) -> Dict[str, Any]:
     """report.md (and figures) in out_dir; returns the claim results by section."""
-    lines = [f'# {experiment.description}', '',
-             f'Experiment `{experiment.name}`: {len(experiment.runs)} runs through the node graph '
-             '(three processes and the recorder per run). Bags, `metrics.json` and figures are beside '
-             'this file.', '']
+    lines = [
+        f'# {experiment.description}',
+        '',
+        f'Experiment `{experiment.name}`: {len(experiment.runs)} runs through the node graph '
+        '(three processes and the recorder per run). Bags, `metrics.json` and figures are beside '
+        'this file.',
+        '',
+    ]
     summary: Dict[str, Any] = {}
     for section in sections(experiment):
         lines += [f'## {section.description}', '']
@@ -134,17 +166,20 @@ def write_report(experiment: Experiment, metrics: Mapping[str, Mapping[str, Any]
         summary[section.name] = [r.__dict__ for r in results]
         if results:
             lines += ['| claim (paper) | result | measured |', '| --- | --- | --- |']
-            lines += [f"| {_cell(r.paper)} | {'PASS' if r.passed else 'FAIL'} | {_cell(r.measured)} |"
-                      for r in results]
+            lines += [
+                f"| {_cell(r.paper)} | {'PASS' if r.passed else 'FAIL'} | {_cell(r.measured)} |"
+                for r in results
+            ]
             lines.append('')
         for path in write_figures(section, bags, out_dir):
             lines += [f'![{path.stem}]({path.name})', '']
     if failures:
-        lines += ['## Runs that failed', ''] + [f'- `{k}`: {v}' for k, v in failures.items()] + ['']
+        lines += (
+            ['## Runs that failed', ''] + [f'- `{k}`: {v}' for k, v in failures.items()] + ['']
+        )
     total = [r for rs in summary.values() for r in rs]
     passed = sum(1 for r in total if r['passed'])
     lines.insert(4, f'**Claims: {passed} of {len(total)} PASS.**')
     lines.insert(5, '')
     (out_dir / 'report.md').write_text('\n'.join(lines))
     return summary
-

@@ -1,6 +1,7 @@
 """`ac_run`: one scenario through the three nodes as processes, recorded and analysed.
 
-    ac_run [--params-file config/sec52.yaml] [--name sec52] [--out bags] [--duration S] [--overwrite]
+    ac_run [--params-file config/sec52.yaml] [--name sec52] [--out bags] [--duration S]
+           [--overwrite]
 
 Checks the params file and every parameter (as the nodes will, and what only the whole
 run knows) before anything starts or any file is touched.  Then starts the recorder,
@@ -23,10 +24,15 @@ from typing import List, Optional
 
 from ac_common.domains import NoFreeDomain, claim_domains
 from ac_common.paths import share_path
-from ac_experiment.experiments import (ExperimentError, check_duration, check_run_parameters, read_params_file,
-                                       with_duration)
+from ac_experiment.experiments import (
+    ExperimentError,
+    check_duration,
+    check_run_parameters,
+    read_params_file,
+    with_duration,
+)
 from ac_experiment.graph import GraphSpec, run_graph
-from ac_experiment.outputs import RUN_FILES, OutputError, Outputs, prepare
+from ac_experiment.outputs import ANALYSIS_FILES, OutputError, Outputs, prepare
 
 
 def run_domain_id() -> int:
@@ -38,13 +44,30 @@ def run_domain_id() -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='ac_run', description=__doc__.splitlines()[0])
-    parser.add_argument('--params-file', type=Path, default=None,
-                        help='ROS 2 params YAML for the three nodes (default: config/sec52.yaml)')
+    parser.add_argument(
+        '--params-file',
+        type=Path,
+        default=None,
+        help='ROS 2 params YAML for the three nodes (default: config/sec52.yaml)',
+    )
     parser.add_argument('--name', default='sec52', help='bag name under --out (default: sec52)')
-    parser.add_argument('--out', type=Path, default=Path('bags'), help='where bags go (default: bags)')
-    parser.add_argument('--duration', type=float, default=None, help='simulated seconds (default: the params file)')
-    parser.add_argument('--overwrite', action='store_true', help='replace what an earlier ac_run wrote to <out>/<name> (its bag, metrics.json, plot.png)')
-    parser.add_argument('--timeout', type=float, default=900.0, help='wall-time limit of the run [s]')
+    parser.add_argument(
+        '--out', type=Path, default=Path('bags'), help='where bags go (default: bags)'
+    )
+    parser.add_argument(
+        '--duration', type=float, default=None, help='simulated seconds (default: the params file)'
+    )
+    parser.add_argument(
+        '--overwrite',
+        action='store_true',
+        help=(
+            'replace what an earlier ac_run wrote to <out>/<name> '
+            '(its bag, metrics.json, plot.png)'
+        ),
+    )
+    parser.add_argument(
+        '--timeout', type=float, default=900.0, help='wall-time limit of the run [s]'
+    )
     return parser
 
 
@@ -62,7 +85,7 @@ def check_run(params_file: Path, duration: Optional[float]) -> None:
 def run_outputs(out: Path, name: str) -> Outputs:
     """What an earlier ac_run left at <out>/<name> (OutputError if it holds anything else)."""
     outputs = Outputs(out)
-    outputs.add_bag(out / name, RUN_FILES)
+    outputs.add_bag(out / name, ANALYSIS_FILES)
     return outputs
 
 
@@ -87,16 +110,37 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     overrides = {'ac_sim': {'duration': args.duration}} if args.duration is not None else {}
     print(f'ac_run: {params_file} → {bag_dir} (ROS_DOMAIN_ID={domain})', flush=True)
-    result = run_graph(GraphSpec(params_file=params_file, overrides=overrides, bag_dir=bag_dir,
-                                 log_dir=args.out / f'{args.name}.log', domain_id=domain,
-                                 timeout_sec=args.timeout))
-    print(f'ac_run: node graph finished in {result.wall_time:.1f} s wall; exit codes {result.exit_codes}')
+    result = run_graph(
+        GraphSpec(
+            params_file=params_file,
+            overrides=overrides,
+            bag_dir=bag_dir,
+            log_dir=args.out / f'{args.name}.log',
+            domain_id=domain,
+            timeout_sec=args.timeout,
+        )
+    )
+    print(
+        f'ac_run: node graph finished in {result.wall_time:.1f} s wall; '
+        f'exit codes {result.exit_codes}'
+    )
     if not result.ok:
         print(result.describe_failure(), file=sys.stderr)
         return 1
     from ac_analysis.analyze import main as analyze
-    return analyze([str(bag_dir), '--json', str(bag_dir / 'metrics.json'), '--plot', str(bag_dir / 'plot.png'),
-                    '--regression', '--params-file', str(params_file)])
+
+    return analyze(
+        [
+            str(bag_dir),
+            '--json',
+            str(bag_dir / 'metrics.json'),
+            '--plot',
+            str(bag_dir / 'plot.png'),
+            '--regression',
+            '--params-file',
+            str(params_file),
+        ]
+    )
 
 
 if __name__ == '__main__':

@@ -48,13 +48,13 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 if not os.environ.get('ROS_DOMAIN_ID'):
     os.environ['ROS_DOMAIN_ID'] = str(claim_domains(1)[0])
 
+from ac_common.crane_model import NOMINAL_PARAMETERS  # noqa: E402
 from ac_common.interface import JOINT_NAMES  # noqa: E402
 from ac_common.parameter_spec import resolve  # noqa: E402
 from ac_controller.adcbc import AdcbcLaw  # noqa: E402
 from ac_controller.parameters import CONTROLLER_SPECS, build_law  # noqa: E402
 from ac_experiment.graph import graph_environment, node_command  # noqa: E402
 from ac_loop.closed_loop import Scenario, run_closed_loop  # noqa: E402
-from ac_common.crane_model import NOMINAL_PARAMETERS  # noqa: E402
 from ac_sim.plant_guard import safe_effort  # noqa: E402
 from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
 
@@ -101,7 +101,7 @@ def spin_until(ex, cond, timeout):
 def graph_step_us(seconds: float, separate_processes: bool) -> float:
     import rclpy
     from rclpy.parameter import Parameter
-    from ac_common.ros import make_executor
+
     from ac_controller.controller_node import ControllerNode
     from ac_sim.sim_node import CraneSimNode
     from ac_trajectory.trajectory_node import TrajectoryNode
@@ -113,9 +113,15 @@ def graph_step_us(seconds: float, separate_processes: bool) -> float:
     try:
         if separate_processes:
             env = graph_environment()
-            peers = [subprocess.Popen(node_command(n), env=env, stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL) for n in ('ac_trajectory', 'ac_controller')]
-        sim = CraneSimNode(context=context, parameter_overrides=[Parameter('duration', value=seconds)])
+            peers = [
+                subprocess.Popen(
+                    node_command(n), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+                )
+                for n in ('ac_trajectory', 'ac_controller')
+            ]
+        sim = CraneSimNode(
+            context=context, parameter_overrides=[Parameter('duration', value=seconds)]
+        )
         ex.add_node(sim)
         if not separate_processes:
             ex.add_node(TrajectoryNode(context=context))
@@ -136,12 +142,14 @@ def graph_step_us(seconds: float, separate_processes: bool) -> float:
 
 def make_executor_for(context):
     from rclpy.experimental import EventsExecutor
+
     return EventsExecutor(context=context)
 
 
 def ping_pong_us(round_trips: int) -> float:
     import rclpy
     from sensor_msgs.msg import JointState
+
     from ac_common.ros import LOOP_QOS
 
     pong = subprocess.Popen([sys.executable, '-c', PONG], env=graph_environment())
@@ -160,9 +168,14 @@ def ping_pong_us(round_trips: int) -> float:
         def on_pong(m):
             count[0] += 1
             pub.publish(m)
+
         node.create_subscription(JointState, '/bench/pong', on_pong, LOOP_QOS)
         # Wait for both directions to match, then warm up.
-        spin_until(ex, lambda: pub.get_subscription_count() > 0 and node.count_publishers('/bench/pong') > 0, 60)
+        spin_until(
+            ex,
+            lambda: pub.get_subscription_count() > 0 and node.count_publishers('/bench/pong') > 0,
+            60,
+        )
         pub.publish(msg)
         spin_until(ex, lambda: count[0] >= 200, 60)
         c0, t0 = count[0], time.perf_counter()
@@ -176,23 +189,30 @@ def ping_pong_us(round_trips: int) -> float:
         pong.wait(timeout=30)
 
 
-LOCKSTEP_MSG_RATE = 15000.0   # 3000 steps/s × 5 stack messages per step
+LOCKSTEP_MSG_RATE = 15000.0  # 3000 steps/s × 5 stack messages per step
 RECORD_TOPICS = [f'/bench/record_{k}' for k in range(5)]
-RT_DT = 0.01                  # realtime step of the figure (and of the realtime tests)
-HOLD_DAMPING = (6e6, 1.1e5)   # the stand-in controller brakes the joints
-REPLAY_STEP_NS = 20_000_000   # 20 ms between recorded messages
-REPLAY_MESSAGES = 100         # the bag spans 1.98 s
+RT_DT = 0.01  # realtime step of the figure (and of the realtime tests)
+HOLD_DAMPING = (6e6, 1.1e5)  # the stand-in controller brakes the joints
+REPLAY_STEP_NS = 20_000_000  # 20 ms between recorded messages
+REPLAY_MESSAGES = 100  # the bag spans 1.98 s
 REPLAY_RATE = 4.0
 
 
 def _joint_state():
     from sensor_msgs.msg import JointState
-    return JointState(name=list(JOINT_NAMES), position=[1.0, 2.0], velocity=[0.1, 0.2], effort=[3.0, 4.0])
+
+    return JointState(
+        name=list(JOINT_NAMES), position=[1.0, 2.0], velocity=[0.1, 0.2], effort=[3.0, 4.0]
+    )
 
 
 def _start_recorder(bag_dir: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, '-m', 'ac_bag.record_node', '-o', str(bag_dir), *RECORD_TOPICS],
-                            env=graph_environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [sys.executable, '-m', 'ac_bag.record_node', '-o', str(bag_dir), *RECORD_TOPICS],
+        env=graph_environment(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
 def _publish_paced(publishers, msg, rate: float, seconds: float) -> float:
@@ -201,18 +221,22 @@ def _publish_paced(publishers, msg, rate: float, seconds: float) -> float:
     start = time.monotonic()
     for i in range(total):
         while time.monotonic() < start + i / rate:
-            pass   # a busy loop, as a lockstep loop would publish
+            pass  # a busy loop, as a lockstep loop would publish
         msg.header.stamp.sec = i
         publishers[i % len(publishers)].publish(msg)
     return total / (time.monotonic() - start)
 
 
 def recorder_rate(seconds: float = 2.0):
-    """(msg/s reached, messages published, messages in the bag) of ac_record at the lockstep rate."""
+    """(msg/s reached, messages published, messages in the bag) of ac_record.
+
+    At the lockstep rate.
+    """
     import rclpy
     import yaml
     from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
+
     from ac_common.ros import LOOP_QOS
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -227,7 +251,7 @@ def recorder_rate(seconds: float = 2.0):
             while not all(p.get_subscription_count() > 0 for p in publishers):
                 if time.monotonic() > deadline:
                     raise RuntimeError('ac_record did not subscribe within 30 s')
-                time.sleep(0.01)   # matching runs on DDS threads
+                time.sleep(0.01)  # matching runs on DDS threads
             reached = _publish_paced(publishers, _joint_state(), LOCKSTEP_MSG_RATE, seconds)
             for p in publishers:
                 p.wait_for_all_acked(Duration(seconds=10))
@@ -245,6 +269,7 @@ def realtime_ratio(seconds: float = 3.0):
     import rclpy
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
+
     from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
     from ac_common.ros import LOOP_QOS
     from ac_sim.sim_node import CraneSimNode
@@ -253,9 +278,15 @@ def realtime_ratio(seconds: float = 3.0):
     rclpy.init(context=context)
     ex = make_executor_for(context)
     try:
-        sim = CraneSimNode(context=context, parameter_overrides=[
-            Parameter('mode', value='realtime'), Parameter('dt', value=RT_DT),
-            Parameter('duration', value=seconds + 60.0), Parameter('command_timeout', value=1.0)])
+        sim = CraneSimNode(
+            context=context,
+            parameter_overrides=[
+                Parameter('mode', value='realtime'),
+                Parameter('dt', value=RT_DT),
+                Parameter('duration', value=seconds + 60.0),
+                Parameter('command_timeout', value=1.0),
+            ],
+        )
         hold = rclpy.create_node('bench_hold_controller', context=context)
         command = hold.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
 
@@ -266,6 +297,7 @@ def realtime_ratio(seconds: float = 3.0):
             msg.effort = list(safe_effort(NOMINAL_PARAMETERS, q, dq, HOLD_DAMPING))
             msg.position, msg.velocity = [], []
             command.publish(msg)
+
         hold.create_subscription(JointState, JOINT_STATES_TOPIC, on_state, LOOP_QOS)
         ex.add_node(sim)
         ex.add_node(hold)
@@ -284,14 +316,20 @@ def realtime_ratio(seconds: float = 3.0):
 
 def _write_replay_bag(bag_dir: Path) -> None:
     from rclpy.serialization import serialize_message
+
     from ac_bag.bagmeta import OfferedQos
     from ac_bag.mcap_writer import BagWriter
     from ac_bag.msgdef import message_definition, type_hash
 
     t = 'sensor_msgs/msg/JointState'
     writer = BagWriter(bag_dir)
-    channel = writer.add_topic('/bench/replayed', t, message_definition(t), type_hash(t),
-                               [OfferedQos(reliability='reliable', durability='volatile')])
+    channel = writer.add_topic(
+        '/bench/replayed',
+        t,
+        message_definition(t),
+        type_hash(t),
+        [OfferedQos(reliability='reliable', durability='volatile')],
+    )
     msg = _joint_state()
     for i in range(REPLAY_MESSAGES):
         msg.header.stamp.sec = i
@@ -313,11 +351,26 @@ def replay_pacing_error() -> float:
         ex = make_executor_for(context)
         try:
             node = rclpy.create_node('bench_replay_sink', context=context)
-            node.create_subscription(JointState, '/bench/replayed', lambda m: arrivals.append(time.monotonic()), 1000)
+            node.create_subscription(
+                JointState, '/bench/replayed', lambda m: arrivals.append(time.monotonic()), 1000
+            )
             ex.add_node(node)
-            proc = subprocess.Popen([sys.executable, '-m', 'ac_bag.replay_node', str(bag), '--rate',
-                                     str(REPLAY_RATE), '--wait-for-subscribers', '--wait-timeout', '30'],
-                                    env=graph_environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    '-m',
+                    'ac_bag.replay_node',
+                    str(bag),
+                    '--rate',
+                    str(REPLAY_RATE),
+                    '--wait-for-subscribers',
+                    '--wait-timeout',
+                    '30',
+                ],
+                env=graph_environment(),
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
             try:
                 spin_until(ex, lambda: len(arrivals) >= REPLAY_MESSAGES, 90.0)
             finally:
@@ -355,7 +408,10 @@ def print_law_and_offline(figures, results: Dict[str, Any]) -> None:
         print(f'control law (ADCBC alone):      {law:8.2f} µs per call        (target ≤ 10)')
         guarded = law_us_per_call(build_law(resolve(CONTROLLER_SPECS, {})))
         results['law_with_safety_us'] = guarded
-        print(f'control law as the node runs it:{guarded:8.2f} µs per call        (with the safety layer)')
+        print(
+            f'control law as the node runs it:{guarded:8.2f} µs per call        '
+            '(with the safety layer)'
+        )
     if 'offline' in figures:
         offline = results['offline_s'] = offline_seconds()
         print(f'offline 60 s scenario:          {offline:8.2f} s wall           (target ≤ 1.5)')
@@ -366,12 +422,18 @@ def print_graph(graph_seconds: float, results: Dict[str, Any]) -> None:
     in_process = graph_step_us(graph_seconds, separate_processes=False)
     results['graph_one_process_us_per_step'] = in_process
     results['graph_one_process_60s_s'] = in_process * 0.06
-    print(f'node graph, one process:        {in_process:8.1f} µs per step  → 60 s in {in_process * 0.06:5.1f} s')
+    print(
+        f'node graph, one process:        {in_process:8.1f} µs per step  '
+        f'→ 60 s in {in_process * 0.06:5.1f} s'
+    )
     across = graph_step_us(graph_seconds, separate_processes=True)
     results['graph_three_processes_us_per_step'] = across
     results['graph_three_processes_60s_s'] = across * 0.06
-    print(f'node graph, three processes:    {across:8.1f} µs per step  → 60 s in {across * 0.06:5.1f} s'
-          f'  (target ≤ 15 s)')
+    print(
+        f'node graph, three processes:    {across:8.1f} µs per step  '
+        f'→ 60 s in {across * 0.06:5.1f} s'
+        f'  (target ≤ 15 s)'
+    )
     ping = results['ping_pong_us'] = ping_pong_us(steps)
     print(f'bare ping-pong, two processes:  {ping:8.1f} µs per round trip')
     results['graph_over_ping_pong'] = across / ping
@@ -381,37 +443,58 @@ def print_graph(graph_seconds: float, results: Dict[str, Any]) -> None:
 def print_transport(figures, results: Dict[str, Any]) -> None:
     if 'recorder' in figures:
         reached, published, recorded = recorder_rate()
-        results.update(recorder_msg_per_s=reached, recorder_published=published,
-                       recorder_recorded=recorded, recorder_lost=published - recorded)
-        print(f'recorder at the lockstep rate:  {reached:8.0f} msg/s reached, {published - recorded} of '
-              f'{published} lost  (target ≥ {0.9 * LOCKSTEP_MSG_RATE:.0f}, none lost)')
+        results.update(
+            recorder_msg_per_s=reached,
+            recorder_published=published,
+            recorder_recorded=recorded,
+            recorder_lost=published - recorded,
+        )
+        print(
+            f'recorder at the lockstep rate:  {reached:8.0f} msg/s reached, '
+            f'{published - recorded} of '
+            f'{published} lost  (target ≥ {0.9 * LOCKSTEP_MSG_RATE:.0f}, none lost)'
+        )
     if 'realtime' in figures:
         taken, scheduled = realtime_ratio()
-        results.update(realtime_steps_per_wall_step=taken,
-                       realtime_scheduled_per_wall_step=scheduled)
-        print(f'realtime plant, dt = 10 ms:     {taken:8.2f} steps per wall step  ({scheduled:.2f} scheduled; '
-              f'target 0.7–1.3)')
+        results.update(
+            realtime_steps_per_wall_step=taken, realtime_scheduled_per_wall_step=scheduled
+        )
+        print(
+            f'realtime plant, dt = 10 ms:     {taken:8.2f} steps per wall step  '
+            f'({scheduled:.2f} scheduled; '
+            f'target 0.7–1.3)'
+        )
     if 'replay' in figures:
         error = replay_pacing_error()
         results['replay_pacing_error_percent'] = 100 * error
-        print(f'replay pacing at --rate 4:      {100 * error:+8.1f} % of the recorded span / rate'
-              f'  (target within ±10)')
+        print(
+            f'replay pacing at --rate 4:      {100 * error:+8.1f} % of the recorded span / rate'
+            f'  (target within ±10)'
+        )
 
 
 def machine() -> Dict[str, Any]:
     """What the figures depend on besides the code: cores, load, interpreter."""
-    return {'cpus': os.cpu_count(), 'load_average_1_5_15_min': list(os.getloadavg()),
-            'python': platform.python_version(), 'platform': platform.platform()}
+    return {
+        'cpus': os.cpu_count(),
+        'load_average_1_5_15_min': list(os.getloadavg()),
+        'python': platform.python_version(),
+        'platform': platform.platform(),
+    }
 
 
 def write_json(path: Path, args, results: Dict[str, Any], load_at_start: Dict[str, Any]) -> None:
     document = {
         'date': datetime.datetime.now().astimezone().isoformat(timespec='seconds'),
         'graph_seconds': args.graph_seconds,
-        'machine_at_start': load_at_start, 'machine_at_end': machine(),
+        'machine_at_start': load_at_start,
+        'machine_at_end': machine(),
         'figures': results,
-        'targets': {k: {'min': low, 'max': high, 'met': met(results[k], low, high)}
-                    for k, (low, high) in TARGETS.items() if k in results},
+        'targets': {
+            k: {'min': low, 'max': high, 'met': met(results[k], low, high)}
+            for k, (low, high) in TARGETS.items()
+            if k in results
+        },
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(document, indent=2, ensure_ascii=False) + '\n')
@@ -422,12 +505,23 @@ FIGURES = ('law', 'offline', 'graph', 'recorder', 'realtime', 'replay')
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--graph-seconds', type=float, default=5.0,
-                        help='simulated seconds per node-graph measurement (1 kHz steps)')
-    parser.add_argument('--only', nargs='+', choices=FIGURES, default=list(FIGURES), metavar='FIGURE',
-                        help=f'measure only these figures ({", ".join(FIGURES)}; default: all)')
-    parser.add_argument('--json', type=Path, metavar='PATH',
-                        help='also write the figures as JSON to PATH')
+    parser.add_argument(
+        '--graph-seconds',
+        type=float,
+        default=5.0,
+        help='simulated seconds per node-graph measurement (1 kHz steps)',
+    )
+    parser.add_argument(
+        '--only',
+        nargs='+',
+        choices=FIGURES,
+        default=list(FIGURES),
+        metavar='FIGURE',
+        help=f'measure only these figures ({", ".join(FIGURES)}; default: all)',
+    )
+    parser.add_argument(
+        '--json', type=Path, metavar='PATH', help='also write the figures as JSON to PATH'
+    )
     args = parser.parse_args()
     figures = set(args.only)
     results: Dict[str, Any] = {}

@@ -38,7 +38,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ac_common.ros import LOOP_QOS, make_executor
 rclpy.init()
 node = rclpy.create_node("bench_slow_observer")
-node.create_subscription(DiagnosticArray, "/ac/controller_state", lambda m: time.sleep(0.002), LOOP_QOS)
+node.create_subscription(
+    DiagnosticArray, "/ac/controller_state", lambda m: time.sleep(0.002), LOOP_QOS)
 ex = make_executor(); ex.add_node(node)
 try:
     while rclpy.ok():
@@ -57,22 +58,40 @@ def main() -> None:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
+
     from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, make_executor
     from ac_common.stamps import stamp_to_ns
 
     env = graph_environment()
-    procs = {n: subprocess.Popen(node_command(n, overrides=OVERRIDES.get(n)), env=env, stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.DEVNULL) for n in ('ac_trajectory', 'ac_controller', 'ac_sim')}
+    procs = {
+        n: subprocess.Popen(
+            node_command(n, overrides=OVERRIDES.get(n)),
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for n in ('ac_trajectory', 'ac_controller', 'ac_sim')
+    }
     rclpy.init()
     node = rclpy.create_node('bench_realtime_probe')
     plant, states, commands = [], [], []
-    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: plant.extend(
-        {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'ac_sim: plant'), DIAGNOSTICS_QOS)
-    node.create_subscription(JointState, '/joint_states', lambda m: states.append(stamp_to_ns(m.header.stamp)),
-                             LOOP_QOS)
-    node.create_subscription(JointState, '/ac/effort_command',
-                             lambda m: commands.append((stamp_to_ns(m.header.stamp), states[-1] if states else 0)),
-                             LOOP_QOS)
+    node.create_subscription(
+        DiagnosticArray,
+        '/diagnostics',
+        lambda m: plant.extend(
+            {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'ac_sim: plant'
+        ),
+        DIAGNOSTICS_QOS,
+    )
+    node.create_subscription(
+        JointState, '/joint_states', lambda m: states.append(stamp_to_ns(m.header.stamp)), LOOP_QOS
+    )
+    node.create_subscription(
+        JointState,
+        '/ac/effort_command',
+        lambda m: commands.append((stamp_to_ns(m.header.stamp), states[-1] if states else 0)),
+        LOOP_QOS,
+    )
     ex = make_executor()
     ex.add_node(node)
 
@@ -81,6 +100,7 @@ def main() -> None:
         while not cond() and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         return cond()
+
     try:
         spin(lambda: plant and int(plant[-1]['step']) >= 11000, 120)
         before = int(plant[-1]['watchdog_engagements'])
@@ -88,17 +108,28 @@ def main() -> None:
         procs['observer'] = subprocess.Popen([sys.executable, '-c', SLOW_OBSERVER], env=env)
         spin(lambda: False, seconds)
         latency = [p['command_latency_max_us'] for p in plant[reports:]]
-        print(f'slow late observer of /ac/controller_state: {int(plant[-1]["watchdog_engagements"]) - before} '
-              f'watchdog engagements in {seconds:g} s; command latency max per second [µs]: {", ".join(latency)}')
+        print(
+            'slow late observer of /ac/controller_state: '
+            f'{int(plant[-1]["watchdog_engagements"]) - before} '
+            f'watchdog engagements in {seconds:g} s; '
+            f'command latency max per second [µs]: {", ".join(latency)}'
+        )
 
         procs['ac_controller'].send_signal(signal.SIGKILL)
         procs['ac_controller'].wait()
         answered = len(commands)
-        procs['ac_controller'] = subprocess.Popen(node_command('ac_controller'), env=env, stdout=subprocess.DEVNULL,
-                                                  stderr=subprocess.DEVNULL)
+        procs['ac_controller'] = subprocess.Popen(
+            node_command('ac_controller'),
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         spin(lambda: len(commands) > answered, 60)
         stamp, newest = commands[answered]
-        print(f'restarted controller: first answer {(newest - stamp) / 1e6:.1f} ms behind the newest state')
+        print(
+            f'restarted controller: first answer {(newest - stamp) / 1e6:.1f} ms '
+            'behind the newest state'
+        )
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -1,7 +1,9 @@
-"""Launch the ADCBC stack on a ROS 2 Jazzy install: plant, trajectory, controller
-(and optionally the recorder), all from one params file.
+"""Launch the ADCBC stack on a ROS 2 Jazzy install.
 
-    ros2 launch ac_adcbc ac_adcbc.launch.py [params_file:=FILE] [record:=true] [bag:=DIR] [duration:=S]
+Plant, trajectory, controller (and optionally the recorder), all from one params file.
+
+    ros2 launch ac_adcbc ac_adcbc.launch.py [params_file:=FILE] [record:=true] [bag:=DIR]
+        [duration:=S]
 
 The plant ends the run by exiting after its last step; the launch then shuts down the
 other nodes, so the recorder closes its bag cleanly.  The bag is named like rosbag2's
@@ -13,14 +15,20 @@ the launch exits non-zero: a run that is not recorded is not carried on.  Withou
 
 import time
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
-from launch.substitutions import EqualsSubstitution, LaunchConfiguration, NotEqualsSubstitution, PathJoinSubstitution
+from launch.substitutions import (
+    EqualsSubstitution,
+    LaunchConfiguration,
+    NotEqualsSubstitution,
+    PathJoinSubstitution,
+)
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
 
 
 def default_bag_name(now=None) -> str:
@@ -41,11 +49,20 @@ def exit_handler(name: str, consequence: str, end_of_run: bool):
 
     A clean exit ends the launch only for the process that ends the run (the plant).
     """
+
     def on_exit(event, context):
         if event.returncode == 0:
-            return [EmitEvent(event=Shutdown(reason=f'{name} finished the run'))] if end_of_run else None
+            return (
+                [EmitEvent(event=Shutdown(reason=f'{name} finished the run'))]
+                if end_of_run
+                else None
+            )
         reason = f'{name} exited with code {event.returncode}: {consequence} (see its log above)'
-        return [EmitEvent(event=Shutdown(reason=reason)), OpaqueFunction(function=_fail, args=[reason])]
+        return [
+            EmitEvent(event=Shutdown(reason=reason)),
+            OpaqueFunction(function=_fail, args=[reason]),
+        ]
+
     return on_exit
 
 
@@ -55,34 +72,86 @@ def generate_launch_description():
     sim_time = {'use_sim_time': True}
     # One plant or the other runs: duration:= given (it overrides the params file's) or not.
     sims = [
-        Node(package='ac_adcbc', executable='ac_sim', name='ac_sim', output='screen',
-             parameters=[params_file, sim_time], condition=IfCondition(EqualsSubstitution(duration, ''))),
-        Node(package='ac_adcbc', executable='ac_sim', name='ac_sim', output='screen',
-             parameters=[params_file, sim_time, {'duration': duration}],
-             condition=IfCondition(NotEqualsSubstitution(duration, ''))),
+        Node(
+            package='ac_adcbc',
+            executable='ac_sim',
+            name='ac_sim',
+            output='screen',
+            parameters=[params_file, sim_time],
+            condition=IfCondition(EqualsSubstitution(duration, '')),
+        ),
+        Node(
+            package='ac_adcbc',
+            executable='ac_sim',
+            name='ac_sim',
+            output='screen',
+            parameters=[params_file, sim_time, {'duration': duration}],
+            condition=IfCondition(NotEqualsSubstitution(duration, '')),
+        ),
     ]
-    recorder = Node(package='ac_adcbc', executable='ac_record', name='ac_record', output='screen',
-                    arguments=['-o', LaunchConfiguration('bag')], parameters=[sim_time],
-                    condition=IfCondition(LaunchConfiguration('record')))
-    return LaunchDescription([
-        DeclareLaunchArgument(
-            'params_file',
-            default_value=PathJoinSubstitution([FindPackageShare('ac_adcbc'), 'config', 'sec52.yaml']),
-            description='ROS 2 params file for ac_sim, ac_trajectory and ac_controller'),
-        DeclareLaunchArgument('record', default_value='false', description='record the run with ac_record'),
-        DeclareLaunchArgument('bag', default_value=default_bag_name(),
-                              description='bag directory for record:=true (default: time-stamped, as rosbag2)'),
-        DeclareLaunchArgument('duration', default_value='',
-                              description="simulated seconds to run (default: the params file's duration)"),
-        recorder,
-        Node(package='ac_adcbc', executable='ac_trajectory', name='ac_trajectory', output='screen',
-             parameters=[params_file, sim_time]),
-        Node(package='ac_adcbc', executable='ac_controller', name='ac_controller', output='screen',
-             parameters=[params_file, sim_time]),
-        *sims,
-        *[RegisterEventHandler(OnProcessExit(
-            target_action=sim, on_exit=exit_handler('ac_sim', 'the run did not complete', end_of_run=True)))
-          for sim in sims],
-        RegisterEventHandler(OnProcessExit(
-            target_action=recorder, on_exit=exit_handler('ac_record', 'the run is not recorded', end_of_run=False))),
-    ])
+    recorder = Node(
+        package='ac_adcbc',
+        executable='ac_record',
+        name='ac_record',
+        output='screen',
+        arguments=['-o', LaunchConfiguration('bag')],
+        parameters=[sim_time],
+        condition=IfCondition(LaunchConfiguration('record')),
+    )
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'params_file',
+                default_value=PathJoinSubstitution(
+                    [FindPackageShare('ac_adcbc'), 'config', 'sec52.yaml']
+                ),
+                description='ROS 2 params file for ac_sim, ac_trajectory and ac_controller',
+            ),
+            DeclareLaunchArgument(
+                'record', default_value='false', description='record the run with ac_record'
+            ),
+            DeclareLaunchArgument(
+                'bag',
+                default_value=default_bag_name(),
+                description='bag directory for record:=true (default: time-stamped, as rosbag2)',
+            ),
+            DeclareLaunchArgument(
+                'duration',
+                default_value='',
+                description="simulated seconds to run (default: the params file's duration)",
+            ),
+            recorder,
+            Node(
+                package='ac_adcbc',
+                executable='ac_trajectory',
+                name='ac_trajectory',
+                output='screen',
+                parameters=[params_file, sim_time],
+            ),
+            Node(
+                package='ac_adcbc',
+                executable='ac_controller',
+                name='ac_controller',
+                output='screen',
+                parameters=[params_file, sim_time],
+            ),
+            *sims,
+            *[
+                RegisterEventHandler(
+                    OnProcessExit(
+                        target_action=sim,
+                        on_exit=exit_handler(
+                            'ac_sim', 'the run did not complete', end_of_run=True
+                        ),
+                    )
+                )
+                for sim in sims
+            ],
+            RegisterEventHandler(
+                OnProcessExit(
+                    target_action=recorder,
+                    on_exit=exit_handler('ac_record', 'the run is not recorded', end_of_run=False),
+                )
+            ),
+        ]
+    )

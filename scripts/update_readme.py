@@ -144,9 +144,18 @@ def claims_table(summary: Dict[str, Any]) -> List[str]:
     return rows
 
 
-RUN_COLUMNS = ('run (60 s)', 'controller', 'plant', 'max \\|e\\|/ϑ main', 'max \\|e\\|/ϑ aux',
-               'left the bound at [s]', 'rms e aux [°]', 'max \\|u1\\| [N·m]', 'TV(u) [N·m/s]',
-               'law replayed')
+RUN_COLUMNS = (
+    'run (60 s)',
+    'controller',
+    'plant',
+    'max \\|e\\|/ϑ main',
+    'max \\|e\\|/ϑ aux',
+    'left the bound at [s]',
+    'rms e aux [°]',
+    'max \\|u1\\| [N·m]',
+    'TV(u) [N·m/s]',
+    'law replayed',
+)
 
 
 def run_row(run: Dict[str, Any]) -> str:
@@ -156,16 +165,26 @@ def run_row(run: Dict[str, Any]) -> str:
         blanks = [''] * (len(RUN_COLUMNS) - 4)
         return _row(name, run['controller'], plant, f"run failed: {_cell(run['failed'])}", *blanks)
     main, aux = run['joints']
-    crossings = [j['first_bound_crossing_s'] for j in run['joints']
-                 if j['first_bound_crossing_s'] is not None]
+    crossings = [
+        j['first_bound_crossing_s']
+        for j in run['joints']
+        if j['first_bound_crossing_s'] is not None
+    ]
     tv = sum(j['chattering_Nm_per_s'] or 0.0 for j in run['joints'])
     replayed = {True: 'identical', False: '**differs**', None: '–'}[run['regression_identical']]
     first_left = min(crossings) if crossings else None
-    return _row(name, run['controller'], plant,
-                _num(main['max_bound_ratio'], '.3f', 1.0),
-                _num(aux['max_bound_ratio'], '.3f', 1.0),
-                _num(first_left, '.2f'), _num(aux['rms_error_deg'], '.3f'),
-                _sci(main['max_abs_u_Nm'], 2), _sci(tv, 1), replayed)
+    return _row(
+        name,
+        run['controller'],
+        plant,
+        _num(main['max_bound_ratio'], '.3f', 1.0),
+        _num(aux['max_bound_ratio'], '.3f', 1.0),
+        _num(first_left, '.2f'),
+        _num(aux['rms_error_deg'], '.3f'),
+        _sci(main['max_abs_u_Nm'], 2),
+        _sci(tv, 1),
+        replayed,
+    )
 
 
 def results_section(summary: Dict[str, Any]) -> str:
@@ -173,9 +192,12 @@ def results_section(summary: Dict[str, Any]) -> str:
     walls = [r['wall_time_s'] for r in runs if r.get('wall_time_s') is not None]
     passed = sum(c['passed'] for c in summary['claims'])
     each = f', each {min(walls) / 60:.1f}–{max(walls) / 60:.1f} min of wall time' if walls else ''
-    lines = [f"{passed} of {len(summary['claims'])} claims PASS in this run of `ac_experiment run "
-             f"{summary['experiment']}` on this machine ({len(runs)} runs{each}). The tables are "
-             'generated from `docs/results/paper_metrics.json`.', '']
+    lines = [
+        f"{passed} of {len(summary['claims'])} claims PASS in this run of `ac_experiment run "
+        f"{summary['experiment']}` on this machine ({len(runs)} runs{each}). The tables are "
+        'generated from `docs/results/paper_metrics.json`.',
+        '',
+    ]
     lines += claims_table(summary) + ['']
     lines += [_row(*RUN_COLUMNS), _row(*['---'] * len(RUN_COLUMNS))]
     lines += [run_row(r) for r in runs]
@@ -204,69 +226,93 @@ def _target(bench: Dict[str, Any], key: str, unit: str = '') -> str:
 
 # Each: the README rows of one benchmark figure, or None when the run did not measure it.
 
+
 def _law(b: Dict[str, Any]) -> Optional[str]:
     f = b['figures']
     if 'law_us' not in f:
         return None
-    return _row('ADCBC law, one call',
-                f"{f['law_us']:.1f} µs ({f['law_with_safety_us']:.1f} µs with the safety layer, "
-                'as the node runs it)', _target(b, 'law_us', ' µs'))
+    return _row(
+        'ADCBC law, one call',
+        f"{f['law_us']:.1f} µs ({f['law_with_safety_us']:.1f} µs with the safety layer, "
+        'as the node runs it)',
+        _target(b, 'law_us', ' µs'),
+    )
 
 
 def _offline(b: Dict[str, Any]) -> Optional[str]:
     f = b['figures']
     if 'offline_s' not in f:
         return None
-    return _row('offline 60 s Sec. 5.2 scenario', f"{f['offline_s']:.2f} s",
-                _target(b, 'offline_s', ' s'))
+    return _row(
+        'offline 60 s Sec. 5.2 scenario', f"{f['offline_s']:.2f} s", _target(b, 'offline_s', ' s')
+    )
 
 
 def _graph(b: Dict[str, Any]) -> Optional[str]:
     f = b['figures']
     if 'graph_one_process_us_per_step' not in f:
         return None
-    return '\n'.join([
-        _row('node graph, three nodes in one process',
-             f"{f['graph_one_process_us_per_step']:.0f} µs per step "
-             f"(60 s in {f['graph_one_process_60s_s']:.0f} s)", '—'),
-        _row('node graph, three processes',
-             f"{f['graph_three_processes_us_per_step']:.0f} µs per step "
-             f"(60 s in {f['graph_three_processes_60s_s']:.0f} s)",
-             f"60 s in {_target(b, 'graph_three_processes_60s_s', ' s')}"),
-        _row('bare rclpy ping-pong (JointState there and back, same QoS and executor)',
-             f"{f['ping_pong_us']:.0f} µs per round trip", '—'),
-        _row('graph step / ping-pong', f"{f['graph_over_ping_pong']:.1f}×",
-             _target(b, 'graph_over_ping_pong', '×'))])
+    return '\n'.join(
+        [
+            _row(
+                'node graph, three nodes in one process',
+                f"{f['graph_one_process_us_per_step']:.0f} µs per step "
+                f"(60 s in {f['graph_one_process_60s_s']:.0f} s)",
+                '—',
+            ),
+            _row(
+                'node graph, three processes',
+                f"{f['graph_three_processes_us_per_step']:.0f} µs per step "
+                f"(60 s in {f['graph_three_processes_60s_s']:.0f} s)",
+                f"60 s in {_target(b, 'graph_three_processes_60s_s', ' s')}",
+            ),
+            _row(
+                'bare rclpy ping-pong (JointState there and back, same QoS and executor)',
+                f"{f['ping_pong_us']:.0f} µs per round trip",
+                '—',
+            ),
+            _row(
+                'graph step / ping-pong',
+                f"{f['graph_over_ping_pong']:.1f}×",
+                _target(b, 'graph_over_ping_pong', '×'),
+            ),
+        ]
+    )
 
 
 def _recorder(b: Dict[str, Any]) -> Optional[str]:
     f = b['figures']
     if 'recorder_msg_per_s' not in f:
         return None
-    return _row('`ac_record` fed the lockstep rate (5 topics, busy loop)',
-                f"{f['recorder_msg_per_s']:.0f} msg/s reached, "
-                f"{f['recorder_lost']} of {f['recorder_published']} lost",
-                f"{_target(b, 'recorder_msg_per_s', ' msg/s')}; "
-                f"lost: {_target(b, 'recorder_lost')}")
+    return _row(
+        '`ac_record` fed the lockstep rate (5 topics, busy loop)',
+        f"{f['recorder_msg_per_s']:.0f} msg/s reached, "
+        f"{f['recorder_lost']} of {f['recorder_published']} lost",
+        f"{_target(b, 'recorder_msg_per_s', ' msg/s')}; lost: {_target(b, 'recorder_lost')}",
+    )
 
 
 def _realtime(b: Dict[str, Any]) -> Optional[str]:
     f = b['figures']
     if 'realtime_steps_per_wall_step' not in f:
         return None
-    return _row('realtime plant, dt = 10 ms',
-                f"{f['realtime_steps_per_wall_step']:.2f} steps per wall step "
-                f"({f['realtime_scheduled_per_wall_step']:.2f} scheduled)",
-                _target(b, 'realtime_steps_per_wall_step'))
+    return _row(
+        'realtime plant, dt = 10 ms',
+        f"{f['realtime_steps_per_wall_step']:.2f} steps per wall step "
+        f"({f['realtime_scheduled_per_wall_step']:.2f} scheduled)",
+        _target(b, 'realtime_steps_per_wall_step'),
+    )
 
 
 def _replay(b: Dict[str, Any]) -> Optional[str]:
     f = b['figures']
     if 'replay_pacing_error_percent' not in f:
         return None
-    return _row('`ac_replay --rate 4` pacing',
-                f"{f['replay_pacing_error_percent']:+.1f} % of the recorded span / rate",
-                _target(b, 'replay_pacing_error_percent', ' %'))
+    return _row(
+        '`ac_replay --rate 4` pacing',
+        f"{f['replay_pacing_error_percent']:+.1f} % of the recorded span / rate",
+        _target(b, 'replay_pacing_error_percent', ' %'),
+    )
 
 
 SPEED_ROWS = (_law, _offline, _graph, _recorder, _realtime, _replay)
@@ -276,10 +322,14 @@ def speed_section(bench: Dict[str, Any]) -> str:
     start = bench['machine_at_start']
     load = start['load_average_1_5_15_min'][0]
     busy = ' (other work shared the machine)' if load > 0.5 * start['cpus'] else ''
-    lines = [f"Measured by `benchmarks/benchmark.py --json` on {bench['date'][:10]}, "
-             f"{start['cpus']} cores, load average {load:.1f} at the start{busy}. Generated from "
-             '`docs/results/benchmark.json`.', '',
-             _row('figure', 'measured', 'target'), _row('---', '---', '---')]
+    lines = [
+        f"Measured by `benchmarks/benchmark.py --json` on {bench['date'][:10]}, "
+        f"{start['cpus']} cores, load average {load:.1f} at the start{busy}. Generated from "
+        '`docs/results/benchmark.json`.',
+        '',
+        _row('figure', 'measured', 'target'),
+        _row('---', '---', '---'),
+    ]
     lines += [row for row in (r(bench) for r in SPEED_ROWS) if row]
     return '\n'.join(lines) + '\n'
 

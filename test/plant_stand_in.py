@@ -14,8 +14,16 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ac_common.interface import (CLOCK_TOPIC, DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES,
-                                 JOINT_STATES_TOPIC, PLANT_INFO_STATUS, PLANT_INFO_TOPIC, REFERENCE_TOPIC)
+from ac_common.interface import (
+    CLOCK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    JOINT_NAMES,
+    JOINT_STATES_TOPIC,
+    PLANT_INFO_STATUS,
+    PLANT_INFO_TOPIC,
+    REFERENCE_TOPIC,
+)
 from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, PLANT_INFO_QOS
 from ac_common.stamps import ns_to_stamp, stamp_to_ns
 from ac_common.timeline import PlantInfo
@@ -31,19 +39,33 @@ class StandIn:
 
     def __init__(self, context, name='plant_stand_in'):
         self.node = rclpy.create_node(name, context=context)
-        self.info_pub = self.node.create_publisher(DiagnosticArray, PLANT_INFO_TOPIC, PLANT_INFO_QOS)
+        self.info_pub = self.node.create_publisher(
+            DiagnosticArray, PLANT_INFO_TOPIC, PLANT_INFO_QOS
+        )
         self.clock_pub = self.node.create_publisher(ClockMsg, CLOCK_TOPIC, LOOP_QOS)
         self.state_pub = self.node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
         self.ref_pub = self.node.create_publisher(JointTrajectory, REFERENCE_TOPIC, LOOP_QOS)
         self.references, self.commands, self.reports = [], [], []
-        self.node.create_subscription(JointTrajectory, REFERENCE_TOPIC,
-                                      lambda m: self.references.append(stamp_to_ns(m.header.stamp)), LOOP_QOS)
-        self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC, self.commands.append, LOOP_QOS)
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                      lambda m: self.reports.extend(m.status), DIAGNOSTICS_QOS)
+        self.node.create_subscription(
+            JointTrajectory,
+            REFERENCE_TOPIC,
+            lambda m: self.references.append(stamp_to_ns(m.header.stamp)),
+            LOOP_QOS,
+        )
+        self.node.create_subscription(
+            JointState, EFFORT_COMMAND_TOPIC, self.commands.append, LOOP_QOS
+        )
+        self.node.create_subscription(
+            DiagnosticArray,
+            DIAGNOSTICS_TOPIC,
+            lambda m: self.reports.extend(m.status),
+            DIAGNOSTICS_QOS,
+        )
 
     def send_info(self, info=INFO):
-        status = DiagnosticStatus(name=PLANT_INFO_STATUS, values=[KeyValue(key=k, value=v) for k, v in info.values()])
+        status = DiagnosticStatus(
+            name=PLANT_INFO_STATUS, values=[KeyValue(key=k, value=v) for k, v in info.values()]
+        )
         self.info_pub.publish(DiagnosticArray(status=[status]))
 
     def tick(self, stamp_ns):
@@ -58,9 +80,16 @@ class StandIn:
 
     def reference(self, stamp_ns):
         sample = CycloidTrajectory().sample(stamp_ns / 1e9)
-        msg = JointTrajectory(joint_names=list(JOINT_NAMES), points=[JointTrajectoryPoint(
-            positions=list(sample.position), velocities=list(sample.velocity),
-            accelerations=list(sample.acceleration))])
+        msg = JointTrajectory(
+            joint_names=list(JOINT_NAMES),
+            points=[
+                JointTrajectoryPoint(
+                    positions=list(sample.position),
+                    velocities=list(sample.velocity),
+                    accelerations=list(sample.acceleration),
+                )
+            ],
+        )
         ns_to_stamp(stamp_ns, msg.header.stamp)
         self.ref_pub.publish(msg)
 

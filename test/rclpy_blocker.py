@@ -6,8 +6,17 @@ It stands in for a machine without ROS, for test_ros_marker.py's pytest subproce
 import importlib.abc
 import sys
 
-ROS = {'rclpy', 'rcl_interfaces', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
-       'trajectory_msgs', 'builtin_interfaces', 'std_msgs', 'rosidl_runtime_py'}
+ROS = {
+    'rclpy',
+    'rcl_interfaces',
+    'sensor_msgs',
+    'diagnostic_msgs',
+    'rosgraph_msgs',
+    'trajectory_msgs',
+    'builtin_interfaces',
+    'std_msgs',
+    'rosidl_runtime_py',
+}
 
 
 class _Blocker(importlib.abc.MetaPathFinder):

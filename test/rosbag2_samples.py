@@ -15,10 +15,16 @@ SAMPLE_FILES = ('only_topics.mcap', 'bag_with_topics_and_service_events.mcap')
 
 
 def rosbag2_samples(directory: Optional[Path] = None) -> Path:
-    """The samples directory (default SAMPLES_DIR); a missing sample fails the caller, never skips it."""
+    """The samples directory (default SAMPLES_DIR).
+
+    A missing sample fails the caller, never skips it.
+    """
     directory = SAMPLES_DIR if directory is None else directory
     missing = [name for name in SAMPLE_FILES if not (directory / name).is_file()]
     if missing:
-        pytest.fail(f'rosbag2 samples missing: {", ".join(missing)} not in {directory} '
-                    '(shared/rosbag2-samples must lie beside the repository)', pytrace=False)
+        pytest.fail(
+            f'rosbag2 samples missing: {", ".join(missing)} not in {directory} '
+            '(shared/rosbag2-samples must lie beside the repository)',
+            pytrace=False,
+        )
     return directory

@@ -21,19 +21,24 @@ import time
 from typing import Dict, List
 
 import pytest
-
 import rclpy
-
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from ac_common.interface import (CLOCK_TOPIC, CONTROLLER_STATE_TOPIC, DIAGNOSTICS_TOPIC,
-                                 EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC, REFERENCE_TOPIC)
+from ac_common.crane_model import NOMINAL_PARAMETERS
+from ac_common.interface import (
+    CLOCK_TOPIC,
+    CONTROLLER_STATE_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    JOINT_NAMES,
+    JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
+)
 from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
 from ac_common.stamps import stamp_to_ns
-from ac_common.crane_model import NOMINAL_PARAMETERS
 from ac_sim.plant_guard import safe_effort
 from ac_sim.sim_node import DIAGNOSTICS_STATUS
 
@@ -76,10 +81,16 @@ class Observer:
         self.non_finite: List[str] = []
         self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state, LOOP_QOS)
         self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_QOS)
-        self.node.create_subscription(JointTrajectory, REFERENCE_TOPIC, self._on_reference, LOOP_QOS)
+        self.node.create_subscription(
+            JointTrajectory, REFERENCE_TOPIC, self._on_reference, LOOP_QOS
+        )
         self.node.create_subscription(ClockMsg, CLOCK_TOPIC, lambda m: None, LOOP_QOS)
-        self.node.create_subscription(DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller_state, LOOP_QOS)
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS)
+        self.node.create_subscription(
+            DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller_state, LOOP_QOS
+        )
+        self.node.create_subscription(
+            DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS
+        )
 
     def _check(self, topic, values):
         if not all(math.isfinite(v) for v in values):
@@ -99,7 +110,9 @@ class Observer:
 
     def _on_reference(self, msg):
         for p in msg.points:
-            self._check(REFERENCE_TOPIC, list(p.positions) + list(p.velocities) + list(p.accelerations))
+            self._check(
+                REFERENCE_TOPIC, list(p.positions) + list(p.velocities) + list(p.accelerations)
+            )
 
     def _on_controller_state(self, msg):
         for s in msg.status:
@@ -112,8 +125,11 @@ class Observer:
                     self.non_finite.append(f'{CONTROLLER_STATE_TOPIC}: {kv.key} = {kv.value}')
 
     def _on_diagnostics(self, msg):
-        self.reports.extend((s, {kv.key: kv.value for kv in s.values}) for s in msg.status
-                            if s.name == DIAGNOSTICS_STATUS)
+        self.reports.extend(
+            (s, {kv.key: kv.value for kv in s.values})
+            for s in msg.status
+            if s.name == DIAGNOSTICS_STATUS
+        )
 
     def stamps(self) -> List[int]:
         return [stamp_to_ns(m.header.stamp) for m in self.states]
@@ -135,38 +151,63 @@ def _output(procs: Dict[str, subprocess.Popen]) -> str:
     return '\n'.join(out)
 
 
-def test_lockstep_plant_waits_for_a_killed_controller_and_the_run_completes(ros_context, executor, spin, tmp_path):
+def test_lockstep_plant_waits_for_a_killed_controller_and_the_run_completes(
+    ros_context, executor, spin, tmp_path
+):
     # Long enough that the plant is still running when the (lagging) observer has seen 300 states.
     duration, dt_ns = 6.0, 1_000_000
     steps = int(duration * 1e9) // dt_ns
     observer = Observer(ros_context)
     executor.add_node(observer.node)
     bag = tmp_path / 'bag'
-    recorder = subprocess.Popen([sys.executable, '-m', 'ac_bag.record_node', '-o', str(bag), '--ros-args',
-                                 '-p', 'use_sim_time:=true'], env=dict(os.environ),
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    procs = {'sim': start(tmp_path, 'ac_sim.sim_node', f'duration:={duration}'),
-             'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
-             'controller': start(tmp_path, 'ac_controller.controller_node')}
+    recorder = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'ac_bag.record_node',
+            '-o',
+            str(bag),
+            '--ros-args',
+            '-p',
+            'use_sim_time:=true',
+        ],
+        env=dict(os.environ),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    procs = {
+        'sim': start(tmp_path, 'ac_sim.sim_node', f'duration:={duration}'),
+        'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
+        'controller': start(tmp_path, 'ac_controller.controller_node'),
+    }
     try:
-        assert spin(executor, lambda: len(observer.states) >= 300, timeout_sec=90.0), _output(procs)
+        assert spin(executor, lambda: len(observer.states) >= 300, timeout_sec=90.0), _output(
+            procs
+        )
         procs['controller'].send_signal(signal.SIGKILL)
         procs['controller'].wait(timeout=10)
         reports = len(observer.reports)
 
         def waiting(s, v):
-            return s.level == s.WARN and 'waiting' in s.message and 'command answering' in s.message
-        assert spin(executor, lambda: observer.report(waiting, reports) is not None, timeout_sec=15.0), \
-            (observer.reports[reports:], _output(procs))
+            return (
+                s.level == s.WARN and 'waiting' in s.message and 'command answering' in s.message
+            )
+
+        assert spin(
+            executor, lambda: observer.report(waiting, reports) is not None, timeout_sec=15.0
+        ), (observer.reports[reports:], _output(procs))
         pending = int(observer.report(waiting, reports)[1]['step'])
         assert 0 < pending < steps
         assert procs['sim'].poll() is None and procs['trajectory'].poll() is None, _output(procs)
         assert spin(executor, lambda: max(observer.stamps()) >= pending * dt_ns, timeout_sec=10.0)
-        assert not spin(executor, lambda: max(observer.stamps()) > pending * dt_ns, timeout_sec=0.5), \
-            'the loop waits'
+        assert not spin(
+            executor, lambda: max(observer.stamps()) > pending * dt_ns, timeout_sec=0.5
+        ), 'the loop waits'
 
         procs['controller'] = start(tmp_path, 'ac_controller.controller_node')
-        assert spin(executor, lambda: procs['sim'].poll() is not None, timeout_sec=120.0), _output(procs)
+        assert spin(executor, lambda: procs['sim'].poll() is not None, timeout_sec=120.0), _output(
+            procs
+        )
         assert procs['sim'].returncode == 0, _output(procs)
         assert spin(executor, lambda: len(set(observer.stamps())) == steps + 1, timeout_sec=10.0)
         # Every state; a pending one may have been sent again while the loop waited (state 0
@@ -175,48 +216,76 @@ def test_lockstep_plant_waits_for_a_killed_controller_and_the_run_completes(ros_
         by_stamp = {}
         for msg in observer.states:
             by_stamp.setdefault(stamp_to_ns(msg.header.stamp), []).append(
-                (tuple(msg.position), tuple(msg.velocity), tuple(msg.effort)))
+                (tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
+            )
         assert sorted(by_stamp) == [k * dt_ns for k in range(steps + 1)]
         assert all(len(set(copies)) == 1 for copies in by_stamp.values())
         assert {s for s, c in by_stamp.items() if len(c) > 1} <= {0, pending * dt_ns}
         assert observer.non_finite == []
-        assert procs['trajectory'].poll() is None and procs['controller'].poll() is None, _output(procs)
+        assert procs['trajectory'].poll() is None and procs['controller'].poll() is None, _output(
+            procs
+        )
     finally:
         codes = {name: stop(p) for name, p in procs.items()}
         codes['recorder'] = stop(recorder)
-    assert codes['trajectory'] == 0 and codes['controller'] == 0 and codes['recorder'] == 0, \
-        (codes, _output(procs))
+    assert codes['trajectory'] == 0 and codes['controller'] == 0 and codes['recorder'] == 0, (
+        codes,
+        _output(procs),
+    )
     # The recorder saw the fault too: every state of the run, intact, nothing non-finite.
     from ac_analysis.run_data import load_run
+
     recorded = load_run(bag)
     assert list(recorded.joint_states.stamp_ns) == [k * dt_ns for k in range(steps + 1)]
     # One copy of each state in the bag: the recorder drops the plant's re-sent copies.
     assert recorded.joint_states.duplicates == 0 and recorded.effort_command.duplicates == 0
-    for stamp, position in zip(recorded.joint_states.stamp_ns, recorded.joint_states.columns['position']):
+    for stamp, position in zip(
+        recorded.joint_states.stamp_ns, recorded.joint_states.columns['position']
+    ):
         assert tuple(position) == by_stamp[int(stamp)][0][0]
     assert all(math.isfinite(u) for row in recorded.effort_command.columns['effort'] for u in row)
 
 
-def test_realtime_watchdog_holds_the_crane_while_the_controller_restarts(ros_context, executor, spin, tmp_path):
+def test_realtime_watchdog_holds_the_crane_while_the_controller_restarts(
+    ros_context, executor, spin, tmp_path
+):
     dt_ns = 5_000_000
     observer = Observer(ros_context)
     executor.add_node(observer.node)
-    procs = {'sim': start(tmp_path, 'ac_sim.sim_node', 'mode:=realtime', 'dt:=0.005', 'command_timeout:=0.1',
-                          'duration:=120.0'),
-             'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
-             'controller': start(tmp_path, 'ac_controller.controller_node')}
+    procs = {
+        'sim': start(
+            tmp_path,
+            'ac_sim.sim_node',
+            'mode:=realtime',
+            'dt:=0.005',
+            'command_timeout:=0.1',
+            'duration:=120.0',
+        ),
+        'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
+        'controller': start(tmp_path, 'ac_controller.controller_node'),
+    }
     try:
-        assert spin(executor, lambda: len(observer.states) >= 100, timeout_sec=90.0), _output(procs)
+        assert spin(executor, lambda: len(observer.states) >= 100, timeout_sec=90.0), _output(
+            procs
+        )
         procs['controller'].send_signal(signal.SIGKILL)
         procs['controller'].wait(timeout=10)
         killed_at = len(observer.states)
         reports = len(observer.reports)
 
         def watchdog_error(s, v):
-            return (s.level == s.ERROR and v['watchdog'] == 'engaged' and 'no fresh command' in s.message
-                    and EFFORT_COMMAND_TOPIC in s.message)
-        assert spin(executor, lambda: observer.report(watchdog_error, reports) is not None,
-                    timeout_sec=15.0), observer.reports[reports:]
+            return (
+                s.level == s.ERROR
+                and v['watchdog'] == 'engaged'
+                and 'no fresh command' in s.message
+                and EFFORT_COMMAND_TOPIC in s.message
+            )
+
+        assert spin(
+            executor,
+            lambda: observer.report(watchdog_error, reports) is not None,
+            timeout_sec=15.0,
+        ), observer.reports[reports:]
         # Hold for a second of simulated time, then restart the controller.
         engaged_from = len(observer.states)
         assert spin(executor, lambda: len(observer.states) >= engaged_from + 200, timeout_sec=30.0)
@@ -225,29 +294,40 @@ def test_realtime_watchdog_holds_the_crane_while_the_controller_restarts(ros_con
         # The crane is held: each state's effort is Gᴺ(q) − D q̇ of the state before, and the
         # booms have stopped (the joints' speed decays with τ ≈ 0.05 s; what is left is the
         # creep of the nominal-model error, about 3e-3 rad/s).
-        held = observer.states[engaged_from - 1:]
+        held = observer.states[engaged_from - 1 :]
         for prev, msg in zip(held, held[1:]):
-            assert _joint(msg, 'effort') == safe_effort(NOMINAL_PARAMETERS, _joint(prev, 'position'),
-                                                        _joint(prev, 'velocity'), DAMPING)
+            assert _joint(msg, 'effort') == safe_effort(
+                NOMINAL_PARAMETERS, _joint(prev, 'position'), _joint(prev, 'velocity'), DAMPING
+            )
         assert max(abs(v) for v in _joint(held[-1], 'velocity')) < 0.006
 
         restarted_at = len(observer.states)
         reports = len(observer.reports)
         procs['controller'] = start(tmp_path, 'ac_controller.controller_node')
-        assert spin(executor, lambda: observer.report(
-            lambda s, v: v['watchdog'] == 'ok' and int(v['commands_accepted']) > 0, reports) is not None,
-            timeout_sec=60.0), (observer.reports[reports:], _output(procs))
+        assert spin(
+            executor,
+            lambda: (
+                observer.report(
+                    lambda s, v: v['watchdog'] == 'ok' and int(v['commands_accepted']) > 0, reports
+                )
+                is not None
+            ),
+            timeout_sec=60.0,
+        ), (observer.reports[reports:], _output(procs))
 
         def controlled(i):
             prev, msg = observer.states[i - 1], observer.states[i]
-            return _joint(msg, 'effort') != safe_effort(NOMINAL_PARAMETERS, _joint(prev, 'position'),
-                                                        _joint(prev, 'velocity'), DAMPING)
+            return _joint(msg, 'effort') != safe_effort(
+                NOMINAL_PARAMETERS, _joint(prev, 'position'), _joint(prev, 'velocity'), DAMPING
+            )
+
         scanned = [restarted_at]
 
         def control_resumed():
             found = any(controlled(i) for i in range(scanned[0], len(observer.states)))
             scanned[0] = len(observer.states)
             return found
+
         assert spin(executor, control_resumed, timeout_sec=30.0)
         assert not any(controlled(i) for i in range(engaged_from, restarted_at))
         stamps = observer.stamps()

@@ -24,12 +24,21 @@ class Recorder:
 
 API = {
     'launch': ['LaunchDescription'],
-    'launch.actions': ['DeclareLaunchArgument', 'EmitEvent', 'OpaqueFunction', 'RegisterEventHandler'],
+    'launch.actions': [
+        'DeclareLaunchArgument',
+        'EmitEvent',
+        'OpaqueFunction',
+        'RegisterEventHandler',
+    ],
     'launch.conditions': ['IfCondition'],
     'launch.event_handlers': ['OnProcessExit'],
     'launch.events': ['Shutdown'],
-    'launch.substitutions': ['EqualsSubstitution', 'LaunchConfiguration', 'NotEqualsSubstitution',
-                             'PathJoinSubstitution'],
+    'launch.substitutions': [
+        'EqualsSubstitution',
+        'LaunchConfiguration',
+        'NotEqualsSubstitution',
+        'PathJoinSubstitution',
+    ],
     'launch_ros.actions': ['Node'],
     'launch_ros.substitutions': ['FindPackageShare'],
 }
@@ -68,7 +77,11 @@ def nodes_of(actions):
 
 def handlers_of(actions):
     """{id(target node): OnProcessExit} of every RegisterEventHandler."""
-    return {id(a.args[0].kwargs['target_action']): a.args[0] for a in actions if kind(a) == 'RegisterEventHandler'}
+    return {
+        id(a.args[0].kwargs['target_action']): a.args[0]
+        for a in actions
+        if kind(a) == 'RegisterEventHandler'
+    }
 
 
 def arguments_of(actions):
@@ -94,7 +107,10 @@ def test_launches_the_three_nodes_and_optionally_the_recorder(description):
 
 
 def test_duration_argument_reaches_the_plant_only_when_given(description):
-    """duration:= empty (the default) leaves the params file's value; given, it is passed to ac_sim."""
+    """duration:= empty (the default) leaves the params file's value.
+
+    Given, it is passed to ac_sim.
+    """
     actions = description.args[0]
     assert arguments_of(actions)['duration']['default_value'] == ''
     by_condition = {}
@@ -104,14 +120,20 @@ def test_duration_argument_reaches_the_plant_only_when_given(description):
         assert kind(left) == 'LaunchConfiguration' and left.args == ('duration',) and right == ''
         by_condition[kind(test)] = sim.kwargs['parameters']
     assert set(by_condition) == {'EqualsSubstitution', 'NotEqualsSubstitution'}
-    assert not any('duration' in p for p in by_condition['EqualsSubstitution'] if isinstance(p, dict))
+    assert not any(
+        'duration' in p for p in by_condition['EqualsSubstitution'] if isinstance(p, dict)
+    )
     params = by_condition['NotEqualsSubstitution']
     given = [i for i, p in enumerate(params) if isinstance(p, dict) and 'duration' in p]
     assert len(given) == 1
     value = params[given[0]]['duration']
     assert kind(value) == 'LaunchConfiguration' and value.args == ('duration',)
     # Later entries override earlier ones in launch_ros: duration:= wins over the params file.
-    assert given[0] > 0 and kind(params[0]) == 'LaunchConfiguration' and params[0].args == ('params_file',)
+    assert (
+        given[0] > 0
+        and kind(params[0]) == 'LaunchConfiguration'
+        and params[0].args == ('params_file',)
+    )
 
 
 def test_default_bag_name_is_time_stamped_like_rosbag2(launch_module):
@@ -123,7 +145,9 @@ def test_default_bag_name_is_time_stamped_like_rosbag2(launch_module):
     assert re.fullmatch(r'rosbag2_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}', name), name
     stamp = time.mktime(time.strptime(name, 'rosbag2_%Y_%m_%d-%H_%M_%S'))
     assert before <= stamp <= after
-    assert launch_module.default_bag_name(0.0) == time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S', time.localtime(0.0))
+    assert launch_module.default_bag_name(0.0) == time.strftime(
+        'rosbag2_%Y_%m_%d-%H_%M_%S', time.localtime(0.0)
+    )
 
 
 class Exited:
@@ -141,8 +165,10 @@ def on_exit_of(description, executable):
 
 @pytest.mark.parametrize('code', [2, 1, -9])
 def test_a_failing_recorder_shuts_the_launch_down_with_an_error(description, code):
-    """Non-zero exit: Shutdown with a reason naming the recorder and its code, then an error
-    raised inside launch, which makes `ros2 launch` return non-zero."""
+    """Non-zero exit: Shutdown with a reason naming the recorder and its code.
+
+    Then an error raised inside launch, which makes `ros2 launch` return non-zero.
+    """
     entities = on_exit_of(description, 'ac_record')(Exited(code), None)
     emit, fail = entities
     assert kind(emit) == 'EmitEvent' and kind(emit.kwargs['event']) == 'Shutdown'

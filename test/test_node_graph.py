@@ -9,22 +9,23 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from ac_controller.adcbc import AdcbcLaw
-from ac_controller.state_fields import STATE_KEYS, state_values
-from ac_loop.closed_loop import Scenario, run_closed_loop
-
 import rclpy
-
-from rclpy.parameter import Parameter
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from ac_common.interface import (CONTROLLER_STATE_STATUS, CONTROLLER_STATE_TOPIC,
-                                 EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC)
+from ac_common.interface import (
+    CONTROLLER_STATE_STATUS,
+    CONTROLLER_STATE_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    JOINT_STATES_TOPIC,
+)
 from ac_common.ros import LOOP_QOS
 from ac_common.stamps import stamp_to_ns
+from ac_controller.adcbc import AdcbcLaw
 from ac_controller.controller_node import ControllerNode
+from ac_controller.state_fields import STATE_KEYS, state_values
+from ac_loop.closed_loop import Scenario, run_closed_loop
 from ac_sim.sim_node import CraneSimNode
 from ac_trajectory.trajectory_node import TrajectoryNode
 
@@ -39,8 +40,9 @@ class Observer:
         self.states, self.commands, self.controller_states = [], [], []
         self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state, LOOP_QOS)
         self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_QOS)
-        self.node.create_subscription(DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller_state,
-                                      LOOP_QOS)
+        self.node.create_subscription(
+            DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller_state, LOOP_QOS
+        )
 
     def _on_state(self, msg):
         order = [msg.name.index('main_boom_joint'), msg.name.index('aux_boom_joint')]
@@ -53,20 +55,26 @@ class Observer:
     def _on_controller_state(self, msg):
         status = msg.status[0]
         assert status.name == CONTROLLER_STATE_STATUS
-        self.controller_states.append((stamp_to_ns(msg.header.stamp),
-                                       [(kv.key, kv.value) for kv in status.values]))
+        self.controller_states.append(
+            (stamp_to_ns(msg.header.stamp), [(kv.key, kv.value) for kv in status.values])
+        )
 
 
-@pytest.mark.parametrize('duration', [
-    pytest.param(2.0, id='2s'),
-    pytest.param(60.0, id='sec52-60s', marks=pytest.mark.slow),
-])
+@pytest.mark.parametrize(
+    'duration',
+    [
+        pytest.param(2.0, id='2s'),
+        pytest.param(60.0, id='sec52-60s', marks=pytest.mark.slow),
+    ],
+)
 def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
     """Sec. 5.2 through three nodes: bound held, offline trajectory reproduced, nothing lost."""
     observer = Observer(ros_context)
     # Start order on purpose: plant first, controller last; transient-local topics mean
     # no order can deadlock.
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=duration)]
+    )
     trajectory = TrajectoryNode(context=ros_context)
     controller = ControllerNode(context=ros_context)
     for node in (observer.node, sim, trajectory, controller):
@@ -76,8 +84,15 @@ def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
     assert spin(executor, lambda: sim.finished, timeout_sec=30.0 + 3.0 * duration)
     # The controller answers every state, the last one too; the plant applied `steps`
     # commands and ended the run with state `steps`.
-    assert spin(executor, lambda: len(observer.states) == steps + 1 and len(observer.commands) == steps + 1
-                and len(observer.controller_states) == steps + 1, timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: (
+            len(observer.states) == steps + 1
+            and len(observer.commands) == steps + 1
+            and len(observer.controller_states) == steps + 1
+        ),
+        timeout_sec=10.0,
+    )
 
     offline = run_closed_loop(Scenario(duration=duration), AdcbcLaw(), keep_outputs=True)
     state_stamps = [s for s, _ in observer.states]
@@ -103,7 +118,9 @@ def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
 
 def test_sim_waits_for_a_controller(ros_context, executor, spin):
     """No controller, no steps: the plant holds state 0 until a peer matches."""
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.05)])
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=0.05)]
+    )
     trajectory = TrajectoryNode(context=ros_context)
     executor.add_node(sim)
     executor.add_node(trajectory)

@@ -21,8 +21,14 @@ FILES = {
 
 
 def run(module, *args):
-    return subprocess.run([sys.executable, '-m', module, *args], env=graph_environment(), capture_output=True,
-                          text=True, timeout=60, stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [sys.executable, '-m', module, *args],
+        env=graph_environment(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 @pytest.mark.parametrize('node', sorted(NODE_MODULES))
@@ -43,8 +49,12 @@ def test_a_node_refuses_a_bad_params_file_in_one_line(tmp_path, node, case):
 def test_the_recorder_refuses_a_bad_params_file_in_one_line(tmp_path):
     path = tmp_path / 'params.yaml'
     path.write_text('- 1\n')
-    done = run(RECORDER_MODULE, '-o', str(tmp_path / 'bag'), '--ros-args', '--params-file', str(path))
+    done = run(
+        RECORDER_MODULE, '-o', str(tmp_path / 'bag'), '--ros-args', '--params-file', str(path)
+    )
     assert done.returncode == 2, done.stderr
-    assert done.stderr.strip().splitlines() == [f'ac_record: params file {path}: the top level is a list, not a '
-                                                f'mapping of node names to ros__parameters']
+    assert done.stderr.strip().splitlines() == [
+        f'ac_record: params file {path}: the top level is a list, not a '
+        f'mapping of node names to ros__parameters'
+    ]
     assert not (tmp_path / 'bag').exists()

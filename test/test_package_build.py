@@ -1,5 +1,6 @@
-"""colcon builds the package the way a ROS 2 Jazzy user's workspace does, and what
-`ros2 run ac_adcbc <exe>` relies on is there: the ament index marker, package.xml, and
+"""colcon builds the package the way a ROS 2 Jazzy user's workspace does.
+
+What `ros2 run ac_adcbc <exe>` relies on is there: the ament index marker, package.xml, and
 each executable under lib/ac_adcbc/, starting from the install space (not the checkout).
 """
 
@@ -21,19 +22,42 @@ TOOLS = ('ac_record', 'ac_replay', 'ac_analyze', 'ac_run', 'ac_experiment')
 
 @pytest.fixture(scope='module')
 def workspace(tmp_path_factory):
-    colcon = shutil.which('colcon', path=str(Path(sys.executable).parent)) or shutil.which('colcon')
+    colcon = shutil.which('colcon', path=str(Path(sys.executable).parent)) or shutil.which(
+        'colcon'
+    )
     if colcon is None:
         pytest.skip('colcon is not installed (pip install colcon-common-extensions)')
     ws = tmp_path_factory.mktemp('ws')
     # A workspace's src/ holds the package; a copy keeps build artefacts out of the checkout.
     src = ws / 'src' / 'ac_adcbc'
-    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(
-        '.git', '.venv', 'build', 'install', 'log', 'bags', '__pycache__', '*.egg-info', '.pytest_cache'))
+    shutil.copytree(
+        REPO,
+        src,
+        ignore=shutil.ignore_patterns(
+            '.git',
+            '.venv',
+            'build',
+            'install',
+            'log',
+            'bags',
+            '__pycache__',
+            '*.egg-info',
+            '.pytest_cache',
+        ),
+    )
     env = dict(os.environ)
     # The PyPI wheels install ROS into the venv itself: it is the underlay prefix.
-    env['AMENT_PREFIX_PATH'] = os.pathsep.join(p for p in (sys.prefix, env.get('AMENT_PREFIX_PATH')) if p)
-    proc = subprocess.run([colcon, 'build', '--base-paths', 'src'], cwd=ws, env=env,
-                          capture_output=True, text=True, timeout=300)
+    env['AMENT_PREFIX_PATH'] = os.pathsep.join(
+        p for p in (sys.prefix, env.get('AMENT_PREFIX_PATH')) if p
+    )
+    proc = subprocess.run(
+        [colcon, 'build', '--base-paths', 'src'],
+        cwd=ws,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return ws
 
@@ -50,9 +74,13 @@ def install_env(ws: Path) -> dict:
 
 def test_ament_index_resolves_the_package(workspace):
     env = install_env(workspace)
-    code = ('from ament_index_python.packages import get_package_prefix, get_package_share_directory;'
-            'print(get_package_prefix("ac_adcbc")); print(get_package_share_directory("ac_adcbc"))')
-    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=60)
+    code = (
+        'from ament_index_python.packages import get_package_prefix, get_package_share_directory;'
+        'print(get_package_prefix("ac_adcbc")); print(get_package_share_directory("ac_adcbc"))'
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0, out.stderr
     prefix, share = out.stdout.split()[-2:]
     assert Path(prefix) == workspace / 'install' / 'ac_adcbc'
@@ -71,11 +99,24 @@ def test_installed_executables_run_a_short_scenario(workspace, tmp_path):
     lib = workspace / 'install' / 'ac_adcbc' / 'lib' / 'ac_adcbc'
     share = workspace / 'install' / 'ac_adcbc' / 'share' / 'ac_adcbc'
     params = ['--ros-args', '--params-file', str(share / 'config' / 'sec52.yaml')]
-    peers = [subprocess.Popen([str(lib / exe)] + params, env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True) for exe in ('ac_trajectory', 'ac_controller')]
+    peers = [
+        subprocess.Popen(
+            [str(lib / exe)] + params,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for exe in ('ac_trajectory', 'ac_controller')
+    ]
     try:
-        sim = subprocess.run([str(lib / 'ac_sim')] + params + ['-p', 'duration:=0.2'], env=env,
-                             capture_output=True, text=True, timeout=120)
+        sim = subprocess.run(
+            [str(lib / 'ac_sim')] + params + ['-p', 'duration:=0.2'],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert sim.returncode == 0, sim.stdout + sim.stderr
         assert 'run complete: 201 states published' in sim.stdout + sim.stderr
     finally:
@@ -91,5 +132,7 @@ def test_installed_tools_start(workspace):
     env = install_env(workspace)
     lib = workspace / 'install' / 'ac_adcbc' / 'lib' / 'ac_adcbc'
     for exe in TOOLS:
-        out = subprocess.run([str(lib / exe), '--help'], env=env, capture_output=True, text=True, timeout=60)
+        out = subprocess.run(
+            [str(lib / exe), '--help'], env=env, capture_output=True, text=True, timeout=60
+        )
         assert out.returncode == 0 and 'usage' in out.stdout.lower(), (exe, out.stdout, out.stderr)

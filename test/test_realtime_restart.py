@@ -14,10 +14,10 @@ import signal
 from typing import List
 
 import pytest
-
 import rclpy
-
 from diagnostic_msgs.msg import DiagnosticArray
+from node_processes import output, start, stop
+from plant_stand_in import StandIn
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
@@ -26,8 +26,6 @@ from ac_common.stamps import stamp_to_ns
 from ac_common.timeline import PlantInfo
 from ac_controller.controller_node import ControllerNode
 from ac_trajectory.trajectory_node import TrajectoryNode
-from node_processes import output, start, stop
-from plant_stand_in import StandIn
 
 pytestmark = pytest.mark.ros
 
@@ -35,15 +33,27 @@ DT = 1_000_000
 REALTIME = PlantInfo(dt_ns=DT, final_step=60000, mode='realtime', command_timeout_ns=50 * DT)
 
 
-def test_realtime_controller_answers_the_newest_state_and_counts_what_it_dropped(ros_context, executor, spin):
+def test_realtime_controller_answers_the_newest_state_and_counts_what_it_dropped(
+    ros_context, executor, spin
+):
     controller = ControllerNode(context=ros_context)
     plant = StandIn(ros_context)
     for node in (controller, plant.node):
         executor.add_node(node)
     plant.send_info(REALTIME)
-    assert spin(executor, lambda: controller.realtime_inputs and plant.state_pub.get_subscription_count()
-                and plant.ref_pub.get_subscription_count(), timeout_sec=10.0)
-    assert controller._state_sub.qos_profile.depth == 1 and controller._reference_sub.qos_profile.depth == 1
+    assert spin(
+        executor,
+        lambda: (
+            controller.realtime_inputs
+            and plant.state_pub.get_subscription_count()
+            and plant.ref_pub.get_subscription_count()
+        ),
+        timeout_sec=10.0,
+    )
+    assert (
+        controller._state_sub.qos_profile.depth == 1
+        and controller._reference_sub.qos_profile.depth == 1
+    )
     assert controller._state_pub.qos_profile.depth == REALTIME_STREAM_DEPTH
     assert controller._command_pub.qos_profile.depth == REALTIME_STREAM_DEPTH
 
@@ -60,24 +70,37 @@ def test_realtime_controller_answers_the_newest_state_and_counts_what_it_dropped
     plant.reference(10 * DT)
     assert spin(executor, lambda: len(plant.commands) == 2, timeout_sec=5.0)
     assert [stamp_to_ns(c.header.stamp) for c in plant.commands] == [2 * DT, 10 * DT]
-    assert spin(executor, lambda: any(s.name.startswith('ac_controller') and any(
-        kv.key == 'states_superseded' and kv.value == '2' for kv in s.values) for s in plant.reports),
-        timeout_sec=5.0)
+    assert spin(
+        executor,
+        lambda: any(
+            s.name.startswith('ac_controller')
+            and any(kv.key == 'states_superseded' and kv.value == '2' for kv in s.values)
+            for s in plant.reports
+        ),
+        timeout_sec=5.0,
+    )
 
 
-def test_realtime_trajectory_takes_the_newest_tick_and_keeps_a_short_history(ros_context, executor, spin):
+def test_realtime_trajectory_takes_the_newest_tick_and_keeps_a_short_history(
+    ros_context, executor, spin
+):
     trajectory = TrajectoryNode(context=ros_context)
     plant = StandIn(ros_context)
     for node in (trajectory, plant.node):
         executor.add_node(node)
     plant.send_info(REALTIME)
-    assert spin(executor, lambda: trajectory.realtime_inputs and plant.clock_pub.get_subscription_count(),
-                timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: trajectory.realtime_inputs and plant.clock_pub.get_subscription_count(),
+        timeout_sec=10.0,
+    )
     assert trajectory._sub.qos_profile.depth == 1
     assert trajectory._pub.qos_profile.depth == REALTIME_STREAM_DEPTH
     for stamp in (0, 30 * DT, 80 * DT):  # newer ticks within command_timeout: answered
         plant.tick(stamp)
-        assert spin(executor, lambda: plant.references and plant.references[-1] == stamp, timeout_sec=5.0)
+        assert spin(
+            executor, lambda: plant.references and plant.references[-1] == stamp, timeout_sec=5.0
+        )
     plant.tick(131 * DT)  # beyond command_timeout (50 ms) of the last answered: refused once
     assert spin(executor, lambda: trajectory.refused['off_timeline'] == 1, timeout_sec=5.0)
 
@@ -91,11 +114,21 @@ class Observer:
         self.commands: List[int] = []
         self.plant: List[dict] = []
         self.controller: List[dict] = []
-        self.node.create_subscription(JointState, JOINT_STATES_TOPIC,
-                                      lambda m: self.states.append(stamp_to_ns(m.header.stamp)), LOOP_QOS)
-        self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC,
-                                      lambda m: self.commands.append(stamp_to_ns(m.header.stamp)), LOOP_QOS)
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS)
+        self.node.create_subscription(
+            JointState,
+            JOINT_STATES_TOPIC,
+            lambda m: self.states.append(stamp_to_ns(m.header.stamp)),
+            LOOP_QOS,
+        )
+        self.node.create_subscription(
+            JointState,
+            EFFORT_COMMAND_TOPIC,
+            lambda m: self.commands.append(stamp_to_ns(m.header.stamp)),
+            LOOP_QOS,
+        )
+        self.node.create_subscription(
+            DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS
+        )
 
     def _on_diagnostics(self, msg):
         for s in msg.status:
@@ -110,56 +143,100 @@ class Observer:
 
 
 @pytest.mark.slow
-def test_a_controller_restarted_in_realtime_answers_the_newest_state(ros_context, executor, spin, tmp_path):
+def test_a_controller_restarted_in_realtime_answers_the_newest_state(
+    ros_context, executor, spin, tmp_path
+):
     dt_ns = 5_000_000
     observer = Observer(ros_context)
     executor.add_node(observer.node)
-    procs = {'sim': start(tmp_path, 'ac_sim.sim_node', 'mode:=realtime', 'dt:=0.005', 'command_timeout:=0.25',
-                          'duration:=120.0'),
-             'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
-             'controller': start(tmp_path, 'ac_controller.controller_node')}
+    procs = {
+        'sim': start(
+            tmp_path,
+            'ac_sim.sim_node',
+            'mode:=realtime',
+            'dt:=0.005',
+            'command_timeout:=0.25',
+            'duration:=120.0',
+        ),
+        'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
+        'controller': start(tmp_path, 'ac_controller.controller_node'),
+    }
     try:
         # SIGKILL within the first 3 s of the move.
-        assert spin(executor, lambda: observer.commands and observer.commands[-1] >= 1_000_000_000,
-                    timeout_sec=90.0), output(procs)
+        assert spin(
+            executor,
+            lambda: observer.commands and observer.commands[-1] >= 1_000_000_000,
+            timeout_sec=90.0,
+        ), output(procs)
         procs['controller'].send_signal(signal.SIGKILL)
         procs['controller'].wait(timeout=10)
         assert observer.commands[-1] < 3_000_000_000
-        assert spin(executor, lambda: observer.plant and observer.plant[-1]['watchdog'] == 'engaged',
-                    timeout_sec=15.0)
+        assert spin(
+            executor,
+            lambda: observer.plant and observer.plant[-1]['watchdog'] == 'engaged',
+            timeout_sec=15.0,
+        )
         too_old = int(observer.plant[-1]['rejected_stamp_too_old'])
         answered_before = len(observer.commands)
 
         procs['controller'] = start(tmp_path, 'ac_controller.controller_node')
         reports = len(observer.plant)
-        assert spin(executor, lambda: any(v['watchdog'] == 'ok' and int(v['commands_accepted']) > 0
-                                          for v in observer.plant[reports:])
-                    and len(observer.commands) > answered_before, timeout_sec=60.0), output(procs)
+        assert spin(
+            executor,
+            lambda: (
+                any(
+                    v['watchdog'] == 'ok' and int(v['commands_accepted']) > 0
+                    for v in observer.plant[reports:]
+                )
+                and len(observer.commands) > answered_before
+            ),
+            timeout_sec=60.0,
+        ), output(procs)
         # The restarted controller's answers are to states the plant still accepts: none is
         # older than command_timeout, so none came from a backlog.
         first_answer = observer.commands[answered_before]
         assert first_answer > observer.commands[answered_before - 1]
         assert int(observer.plant[-1]['rejected_stamp_too_old']) == too_old
-        assert spin(executor, lambda: observer.controller and observer.controller[-1]['realtime_inputs'] == 'true'
-                    and observer.controller[-1]['mode'] == 'realtime', timeout_sec=10.0)
+        assert spin(
+            executor,
+            lambda: (
+                observer.controller
+                and observer.controller[-1]['realtime_inputs'] == 'true'
+                and observer.controller[-1]['mode'] == 'realtime'
+            ),
+            timeout_sec=10.0,
+        )
 
         # A backlog: the controller stops for 60 states.  They are dropped and counted,
         # not worked through.
         procs['controller'].send_signal(signal.SIGSTOP)
         stopped_from = observer.newest_state()
-        assert spin(executor, lambda: observer.newest_state() >= stopped_from + 60 * dt_ns, timeout_sec=30.0)
+        assert spin(
+            executor,
+            lambda: observer.newest_state() >= stopped_from + 60 * dt_ns,
+            timeout_sec=30.0,
+        )
         stopped_to = observer.newest_state()
         procs['controller'].send_signal(signal.SIGCONT)
-        assert spin(executor, lambda: observer.commands[-1] > stopped_to, timeout_sec=30.0), output(procs)
+        assert spin(executor, lambda: observer.commands[-1] > stopped_to, timeout_sec=30.0), (
+            output(procs)
+        )
         backlog = (stopped_to - stopped_from) // dt_ns
         answered = sum(stopped_from < c <= stopped_to for c in set(observer.commands))
         assert answered <= backlog // 4, (answered, backlog)
         reports = len(observer.controller)
 
         def counted():
-            return any(int(v['states_superseded']) + int(v['states_skipped']) >= backlog - answered
-                       for v in observer.controller[reports:])
-        assert spin(executor, counted, timeout_sec=10.0), (backlog, answered, observer.controller[-1:])
+            return any(
+                int(v['states_superseded']) + int(v['states_skipped']) >= backlog - answered
+                for v in observer.controller[reports:]
+            )
+
+        assert spin(executor, counted, timeout_sec=10.0), (
+            backlog,
+            answered,
+            observer.controller[-1:],
+        )
         assert all(p.poll() is None for p in procs.values()), output(procs)
     finally:
         if procs['controller'].poll() is None:

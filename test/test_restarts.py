@@ -11,21 +11,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from ac_controller.adcbc import AdaptiveController, AdcbcLaw
-from ac_loop.closed_loop import Scenario, run_closed_loop
-from ac_common.crane_model import CranePlant, make_profile
-from ac_common.stamps import stamp_seconds
-
 import rclpy
-
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from ac_common.crane_model import CranePlant, make_profile
 from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
 from ac_common.ros import LOOP_QOS
-from ac_common.stamps import stamp_to_ns
+from ac_common.stamps import stamp_seconds, stamp_to_ns
+from ac_controller.adcbc import AdaptiveController, AdcbcLaw
 from ac_controller.controller_node import ControllerNode
+from ac_loop.closed_loop import Scenario, run_closed_loop
 from ac_sim.sim_node import CraneSimNode
 from ac_trajectory.trajectory_node import TrajectoryNode
 
@@ -34,8 +30,11 @@ pytestmark = pytest.mark.ros
 
 def offline_with_controller_restart(scenario: Scenario, restart_step: int) -> np.ndarray:
     """Joint positions of the offline loop whose controller is replaced at `restart_step`."""
-    plant = CranePlant(make_profile(scenario.uncertainty_profile, scenario.plant), scenario.dt_ns,
-                       scenario.initial_state)
+    plant = CranePlant(
+        make_profile(scenario.uncertainty_profile, scenario.plant),
+        scenario.dt_ns,
+        scenario.initial_state,
+    )
     controller = AdaptiveController(AdcbcLaw())
     positions = []
     for k in range(scenario.step_count + 1):
@@ -55,11 +54,18 @@ class Watch:
     def __init__(self, context):
         self.node = rclpy.create_node('restart_watch', context=context)
         self.states, self.commands = {}, []
-        self.node.create_subscription(JointState, JOINT_STATES_TOPIC,
-                                      lambda m: self.states.setdefault(stamp_to_ns(m.header.stamp),
-                                                                       tuple(m.position)), LOOP_QOS)
-        self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC,
-                                      lambda m: self.commands.append(stamp_to_ns(m.header.stamp)), LOOP_QOS)
+        self.node.create_subscription(
+            JointState,
+            JOINT_STATES_TOPIC,
+            lambda m: self.states.setdefault(stamp_to_ns(m.header.stamp), tuple(m.position)),
+            LOOP_QOS,
+        )
+        self.node.create_subscription(
+            JointState,
+            EFFORT_COMMAND_TOPIC,
+            lambda m: self.commands.append(stamp_to_ns(m.header.stamp)),
+            LOOP_QOS,
+        )
 
 
 def test_trajectory_node_joining_late_is_sent_the_pending_tick(ros_context, executor, spin):
@@ -75,13 +81,20 @@ def test_trajectory_node_joining_late_is_sent_the_pending_tick(ros_context, exec
     assert sim.resent_states >= 1
     offline = run_closed_loop(Scenario(duration=0.5), AdcbcLaw())
     assert sorted(watch.states) == list(offline.stamp_ns)
-    assert np.max(np.abs(np.array([watch.states[s] for s in sorted(watch.states)]) - offline.position)) <= 1e-9
+    assert (
+        np.max(
+            np.abs(np.array([watch.states[s] for s in sorted(watch.states)]) - offline.position)
+        )
+        <= 1e-9
+    )
 
 
 def test_controller_restarted_mid_run_resumes_the_loop(ros_context, executor, spin):
     duration = 1.0
     watch = Watch(ros_context)
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=duration)]
+    )
     trajectory = TrajectoryNode(context=ros_context)
     controller = ControllerNode(context=ros_context)
     for node in (watch.node, sim, trajectory, controller):
@@ -106,14 +119,19 @@ def test_controller_restarted_mid_run_resumes_the_loop(ros_context, executor, sp
     got = np.array([watch.states[s] for s in sorted(watch.states)])
     assert np.max(np.abs(got - expected)) <= 1e-9
     # And it differs from the uninterrupted run: α̃ really restarted from α̃(t0).
-    assert np.max(np.abs(got - run_closed_loop(Scenario(duration=duration), AdcbcLaw()).position)) > 1e-12
+    assert (
+        np.max(np.abs(got - run_closed_loop(Scenario(duration=duration), AdcbcLaw()).position))
+        > 1e-12
+    )
 
 
 def test_trajectory_node_restarted_mid_run_changes_nothing(ros_context, executor, spin):
     """The trajectory is a function of the stamp: a restart only pauses the loop."""
     duration = 0.6
     watch = Watch(ros_context)
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=duration)]
+    )
     trajectory = TrajectoryNode(context=ros_context)
     for node in (watch.node, sim, trajectory, ControllerNode(context=ros_context)):
         executor.add_node(node)

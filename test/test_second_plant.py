@@ -15,13 +15,9 @@ from typing import Dict, List, Set, Tuple
 
 import numpy as np
 import pytest
-
-from ac_controller.adcbc import AdcbcLaw
-from ac_loop.closed_loop import Scenario, run_closed_loop
-
 import rclpy
-
 from diagnostic_msgs.msg import DiagnosticArray
+from node_processes import log_text, output, start, stop
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -29,10 +25,11 @@ from ac_common.interface import DIAGNOSTICS_TOPIC, JOINT_NAMES, JOINT_STATES_TOP
 from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
 from ac_common.stamps import stamp_to_ns
 from ac_common.timeline import format_gid
+from ac_controller.adcbc import AdcbcLaw
 from ac_controller.controller_node import ControllerNode
+from ac_loop.closed_loop import Scenario, run_closed_loop
 from ac_sim.sim_node import CraneSimNode
 from ac_trajectory.trajectory_node import TrajectoryNode
-from node_processes import log_text, output, start, stop
 
 pytestmark = pytest.mark.ros
 
@@ -49,8 +46,14 @@ class Observer:
         self.states: Dict[int, Set[Tuple[float, float]]] = {}
         self.reports: List = []
         self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state, LOOP_QOS)
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, lambda m: self.reports.extend(
-            (s, {kv.key: kv.value for kv in s.values}) for s in m.status), DIAGNOSTICS_QOS)
+        self.node.create_subscription(
+            DiagnosticArray,
+            DIAGNOSTICS_TOPIC,
+            lambda m: self.reports.extend(
+                (s, {kv.key: kv.value for kv in s.values}) for s in m.status
+            ),
+            DIAGNOSTICS_QOS,
+        )
 
     def _on_state(self, msg):
         position = tuple(msg.position[msg.name.index(n)] for n in JOINT_NAMES)
@@ -64,37 +67,65 @@ class Observer:
 
 
 @pytest.mark.slow
-def test_a_second_plant_is_refused_and_the_first_run_completes_intact(ros_context, executor, spin, tmp_path):
+def test_a_second_plant_is_refused_and_the_first_run_completes_intact(
+    ros_context, executor, spin, tmp_path
+):
     duration = 6.0
     steps = int(duration * 1e9) // DT
     observer = Observer(ros_context)
     executor.add_node(observer.node)
-    procs = {'sim': start(tmp_path, 'ac_sim.sim_node', f'duration:={duration}'),
-             'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
-             'controller': start(tmp_path, 'ac_controller.controller_node')}
+    procs = {
+        'sim': start(tmp_path, 'ac_sim.sim_node', f'duration:={duration}'),
+        'trajectory': start(tmp_path, 'ac_trajectory.trajectory_node'),
+        'controller': start(tmp_path, 'ac_controller.controller_node'),
+    }
     try:
         assert spin(executor, lambda: len(observer.states) >= 200, timeout_sec=90.0), output(procs)
-        procs['second'] = start(tmp_path, 'ac_sim.sim_node', f'duration:={duration}',
-                                f'initial_position_deg:=[{SECOND_START_DEG[0]}, {SECOND_START_DEG[1]}]')
+        procs['second'] = start(
+            tmp_path,
+            'ac_sim.sim_node',
+            f'duration:={duration}',
+            f'initial_position_deg:=[{SECOND_START_DEG[0]}, {SECOND_START_DEG[1]}]',
+        )
 
         def two_publishers():
             return len(observer.node.get_publishers_info_by_topic(JOINT_STATES_TOPIC)) == 2
+
         assert spin(executor, two_publishers, timeout_sec=30.0), output(procs)
-        gids = [format_gid(i.endpoint_gid) for i in observer.node.get_publishers_info_by_topic(JOINT_STATES_TOPIC)]
+        gids = [
+            format_gid(i.endpoint_gid)
+            for i in observer.node.get_publishers_info_by_topic(JOINT_STATES_TOPIC)
+        ]
 
         def names_both(s, v):
-            return (s.level == s.ERROR and 'a second plant' in s.message and s.message.count('/ac_sim ') >= 2
-                    and all(g in s.message for g in gids))
-        assert spin(executor, lambda: all(observer.reported(n, names_both) for n in REPORTERS),
-                    timeout_sec=30.0), ([s.message for s, _ in observer.reports[-6:]], output(procs))
+            return (
+                s.level == s.ERROR
+                and 'a second plant' in s.message
+                and s.message.count('/ac_sim ') >= 2
+                and all(g in s.message for g in gids)
+            )
+
+        assert spin(
+            executor,
+            lambda: all(observer.reported(n, names_both) for n in REPORTERS),
+            timeout_sec=30.0,
+        ), ([s.message for s, _ in observer.reports[-6:]], output(procs))
 
         # The first plant waits at its pending step while two plants exist.
-        pending = max(int(v['step']) for s, v in observer.reports if s.name == REPORTERS[0] and names_both(s, v))
+        pending = max(
+            int(v['step'])
+            for s, v in observer.reports
+            if s.name == REPORTERS[0] and names_both(s, v)
+        )
         assert 0 < pending < steps, output(procs)
-        assert not spin(executor, lambda: observer.newest() > pending * DT, timeout_sec=1.0), 'the plant paused'
+        assert not spin(executor, lambda: observer.newest() > pending * DT, timeout_sec=1.0), (
+            'the plant paused'
+        )
 
         assert stop(procs['second']) == 0, output(procs)
-        assert spin(executor, lambda: procs['sim'].poll() is not None, timeout_sec=120.0), output(procs)
+        assert spin(executor, lambda: procs['sim'].poll() is not None, timeout_sec=120.0), output(
+            procs
+        )
         assert procs['sim'].returncode == 0, output(procs)
         assert spin(executor, lambda: len(observer.states) == steps + 1, timeout_sec=10.0)
         second_log = log_text(procs['second'])
@@ -109,7 +140,9 @@ def test_a_second_plant_is_refused_and_the_first_run_completes_intact(ros_contex
     second_initial = tuple(math.radians(v) for v in SECOND_START_DEG)
     for k, stamp in enumerate(offline.stamp_ns):
         assert observer.states[int(stamp)] - {second_initial} == {tuple(offline.position[k])}, k
-    assert all(observer.states[s] == {tuple(offline.position[s // DT])} for s in observer.states if s > 0)
+    assert all(
+        observer.states[s] == {tuple(offline.position[s // DT])} for s in observer.states if s > 0
+    )
 
 
 def test_a_plant_restarted_counts_as_one_once_its_endpoints_are_gone(ros_context, executor, spin):
@@ -119,22 +152,30 @@ def test_a_plant_restarted_counts_as_one_once_its_endpoints_are_gone(ros_context
     that it can be shut down as a process is.
     """
     from rclpy.experimental import EventsExecutor
+
     duration = 0.5
     observer = Observer(ros_context)
-    trajectory, controller = TrajectoryNode(context=ros_context), ControllerNode(context=ros_context)
+    trajectory, controller = (
+        TrajectoryNode(context=ros_context),
+        ControllerNode(context=ros_context),
+    )
     for node in (observer.node, trajectory, controller):
         executor.add_node(node)
     first_context = rclpy.Context()
     rclpy.init(context=first_context)
     first_executor = EventsExecutor(context=first_context)
-    first = CraneSimNode(context=first_context, parameter_overrides=[Parameter('duration', value=duration)])
+    first = CraneSimNode(
+        context=first_context, parameter_overrides=[Parameter('duration', value=duration)]
+    )
     first_executor.add_node(first)
 
     def both(condition):
         def spun():
             first_executor.spin_once(timeout_sec=0.0)
             return condition()
+
         return spun
+
     try:
         assert spin(executor, both(lambda: first.step_index >= 200), timeout_sec=30.0)
     finally:
@@ -143,10 +184,14 @@ def test_a_plant_restarted_counts_as_one_once_its_endpoints_are_gone(ros_context
         first_executor.shutdown()
         rclpy.try_shutdown(context=first_context)
 
-    restarted = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    restarted = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=duration)]
+    )
     executor.add_node(restarted)
-    assert spin(executor, lambda: restarted.finished, timeout_sec=60.0), (restarted.step_index,
-                                                                           restarted.second_plant)
+    assert spin(executor, lambda: restarted.finished, timeout_sec=60.0), (
+        restarted.step_index,
+        restarted.second_plant,
+    )
     assert restarted.second_plant_episodes == 0
     # A new run from t0 with the law started afresh there: the offline loop again.
     assert controller.law_restarts == 1

@@ -1,5 +1,7 @@
-"""Every node exits cleanly however it is stopped: SIGINT, SIGTERM, or two SIGINTs 10–150 ms
-apart (a terminal's Ctrl-C and then launch's), during discovery, mid-run and in the final wait.
+"""Every node exits cleanly however it is stopped.
+
+SIGINT, SIGTERM, or two SIGINTs 10–150 ms apart (a terminal's Ctrl-C and then launch's),
+during discovery, mid-run and in the final wait.
 
 Each graph is the stack as real processes (`python -m …`, in the session's private ROS
 domain that conftest set up): ac_trajectory, ac_controller, ac_sim and ac_record.  Every
@@ -23,10 +25,8 @@ from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 import pytest
-import yaml
-
 import rclpy
-
+import yaml
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ac_common.interface import CLOCK_TOPIC
@@ -43,7 +43,13 @@ KINDS = ('SIGINT', 'SIGTERM', 'SIGINT+SIGINT')
 PHASES = ('discovery', 'mid-run', 'final wait')
 GRAPHS = 6  # x 4 processes = 24 trials, each phase twice
 DURATION = {'discovery': 3.0, 'mid-run': 4.0, 'final wait': 1.0}  # simulated seconds
-FORBIDDEN = ('Traceback', 'Aborted', 'terminate called', 'context is invalid', 'Fatal Python error')
+FORBIDDEN = (
+    'Traceback',
+    'Aborted',
+    'terminate called',
+    'context is invalid',
+    'Fatal Python error',
+)
 STARTUP_TIMEOUT = 60.0  # a loaded 2-core machine starts four Python processes slowly
 
 
@@ -85,10 +91,16 @@ class Trial:
                     self.first_signal_at = time.monotonic()
 
     def describe(self) -> str:
-        took = (None if self.exited_at is None or self.first_signal_at is None
-                else round(self.exited_at - self.first_signal_at, 3))
-        return (f'{self.name} {self.kind} {self.phase} (+{self.offset:.3f} s, gap {self.gap * 1e3:.0f} ms): '
-                f'rc {self.proc.returncode}, exit {took} s after the signal')
+        took = (
+            None
+            if self.exited_at is None or self.first_signal_at is None
+            else round(self.exited_at - self.first_signal_at, 3)
+        )
+        return (
+            f'{self.name} {self.kind} {self.phase} '
+            f'(+{self.offset:.3f} s, gap {self.gap * 1e3:.0f} ms): '
+            f'rc {self.proc.returncode}, exit {took} s after the signal'
+        )
 
 
 class Watch:
@@ -106,16 +118,29 @@ class Watch:
         return set(self.node.get_node_names())
 
 
-def start(name: str, tmp_path: Path, graph: int, duration: float) -> Tuple[subprocess.Popen, Path, Path]:
+def start(
+    name: str, tmp_path: Path, graph: int, duration: float
+) -> Tuple[subprocess.Popen, Path, Path]:
     env = dict(graph_environment(), PYTHONUNBUFFERED='1')
     bag = tmp_path / f'bag{graph}'
     if name == RECORDER:
-        cmd = [sys.executable, '-m', RECORDER_MODULE, '-o', str(bag), '--ros-args', '-p', 'use_sim_time:=true']
+        cmd = [
+            sys.executable,
+            '-m',
+            RECORDER_MODULE,
+            '-o',
+            str(bag),
+            '--ros-args',
+            '-p',
+            'use_sim_time:=true',
+        ]
     else:
         cmd = node_command(name, overrides={'duration': duration} if name == 'ac_sim' else None)
     log = tmp_path / f'{graph}.{name}.log'
     with open(log, 'w') as out:
-        proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            cmd, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+        )
     return proc, log, bag
 
 
@@ -138,26 +163,39 @@ def settled(trial: Trial) -> bool:
     """Exited, or so far past its budget that waiting longer tells nothing new."""
     if trial.exited_at is not None:
         return True
-    return trial.first_signal_at is not None and time.monotonic() > trial.first_signal_at + \
-        EXIT_BUDGET[trial.name] + 5.0
+    return (
+        trial.first_signal_at is not None
+        and time.monotonic() > trial.first_signal_at + EXIT_BUDGET[trial.name] + 5.0
+    )
 
 
 def log_text(trial: Trial) -> str:
     return trial.log.read_text(errors='replace')
 
 
-def run_graph(executor, watch: Watch, rng: random.Random, tmp_path: Path, graph: int, phase: str,
-              kinds: Dict[str, str]) -> Tuple[List[Trial], Path]:
+def run_graph(
+    executor,
+    watch: Watch,
+    rng: random.Random,
+    tmp_path: Path,
+    graph: int,
+    phase: str,
+    kinds: Dict[str, str],
+) -> Tuple[List[Trial], Path]:
     """Start the four processes, stop each with its pattern in `phase`, wait for every exit."""
     trials: List[Trial] = []
     bag = None
     # The graph forgets a previous graph's processes a little after they exit.
     stack = {RECORDER, *NODES}
-    assert wait_for(executor, lambda: not stack & watch.visible(), STARTUP_TIMEOUT, trials), watch.visible()
+    assert wait_for(executor, lambda: not stack & watch.visible(), STARTUP_TIMEOUT, trials), (
+        watch.visible()
+    )
     for name in (RECORDER,) + NODES:
         proc, log, bag_dir = start(name, tmp_path, graph, DURATION[phase])
         bag = bag_dir if name == RECORDER else bag
-        trials.append(Trial(name, kinds[name], phase, proc, log, offset=0.0, gap=rng.uniform(0.010, 0.150)))
+        trials.append(
+            Trial(name, kinds[name], phase, proc, log, offset=0.0, gap=rng.uniform(0.010, 0.150))
+        )
     by_name = {t.name: t for t in trials}
 
     def schedule_the_visible() -> bool:
@@ -167,21 +205,28 @@ def run_graph(executor, watch: Watch, rng: random.Random, tmp_path: Path, graph:
             if not t.scheduled and t.name in seen:
                 t.schedule(time.monotonic(), rng.uniform(0.0, 0.3))
         return all(t.scheduled for t in trials)
+
     try:
         if phase == 'discovery':
-            assert wait_for(executor, schedule_the_visible, STARTUP_TIMEOUT, trials), \
+            assert wait_for(executor, schedule_the_visible, STARTUP_TIMEOUT, trials), (
                 f'not all nodes appeared: {watch.visible()}'
+            )
         elif phase == 'mid-run':
             watch.clock_ns = -1
-            assert wait_for(executor, lambda: watch.clock_ns > 0, STARTUP_TIMEOUT, trials), 'the loop never ran'
+            assert wait_for(executor, lambda: watch.clock_ns > 0, STARTUP_TIMEOUT, trials), (
+                'the loop never ran'
+            )
             now = time.monotonic()
             for t in trials:
                 t.schedule(now, rng.uniform(0.0, 1.0))
         else:
             sim = by_name['ac_sim']
-            assert wait_for(executor, lambda: 'run complete' in log_text(sim), STARTUP_TIMEOUT, trials), \
-                'the run never completed'
-            sim.schedule(time.monotonic(), rng.uniform(0.0, 0.05))  # the plant's wait for acknowledgements
+            assert wait_for(
+                executor, lambda: 'run complete' in log_text(sim), STARTUP_TIMEOUT, trials
+            ), 'the run never completed'
+            sim.schedule(
+                time.monotonic(), rng.uniform(0.0, 0.05)
+            )  # the plant's wait for acknowledgements
             assert wait_for(executor, lambda: sim.exited_at is not None, 10.0, trials)
             now = time.monotonic()
             for t in trials:
@@ -198,13 +243,19 @@ def run_graph(executor, watch: Watch, rng: random.Random, tmp_path: Path, graph:
 
 def problems_of(trial: Trial) -> List[str]:
     out = []
-    ended_first = trial.phase == 'final wait' and trial.name == 'ac_sim' and trial.exited_at is not None
+    ended_first = (
+        trial.phase == 'final wait' and trial.name == 'ac_sim' and trial.exited_at is not None
+    )
     if trial.first_signal_at is None and not ended_first:  # the plant may end its final wait first
-        out.append('exited before its signal' if trial.exited_at is not None else 'was never signalled')
+        out.append(
+            'exited before its signal' if trial.exited_at is not None else 'was never signalled'
+        )
     if trial.proc.returncode != 0:
         out.append(f'rc {trial.proc.returncode}')
-    if trial.exited_at is None or (trial.first_signal_at is not None
-                                   and trial.exited_at - trial.first_signal_at > EXIT_BUDGET[trial.name]):
+    if trial.exited_at is None or (
+        trial.first_signal_at is not None
+        and trial.exited_at - trial.first_signal_at > EXIT_BUDGET[trial.name]
+    ):
         out.append(f'did not exit within {EXIT_BUDGET[trial.name]} s')
     text = log_text(trial)
     out += [f'output has {word!r}' for word in FORBIDDEN if word in text]
@@ -214,6 +265,7 @@ def problems_of(trial: Trial) -> List[str]:
 def bag_problems(bag: Path) -> List[str]:
     """A complete bag: metadata.yaml, an MCAP summary, counts that agree, every CRC right."""
     from mcap.reader import make_reader
+
     metadata = bag / 'metadata.yaml'
     if not metadata.is_file():
         return [f'{bag}: no metadata.yaml']
@@ -229,12 +281,18 @@ def bag_problems(bag: Path) -> List[str]:
         counts: Dict[str, int] = {}
         for _, channel, _ in reader.iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
-    listed = {e['topic_metadata']['name']: e['message_count'] for e in info['topics_with_message_count']}
+    listed = {
+        e['topic_metadata']['name']: e['message_count'] for e in info['topics_with_message_count']
+    }
     out = []
-    if sum(counts.values()) != summary.statistics.message_count or \
-            summary.statistics.message_count != info['message_count']:
-        out.append(f'{bag}: {sum(counts.values())} messages read, summary says '
-                   f'{summary.statistics.message_count}, metadata.yaml {info["message_count"]}')
+    if (
+        sum(counts.values()) != summary.statistics.message_count
+        or summary.statistics.message_count != info['message_count']
+    ):
+        out.append(
+            f'{bag}: {sum(counts.values())} messages read, summary says '
+            f'{summary.statistics.message_count}, metadata.yaml {info["message_count"]}'
+        )
     if any(listed.get(t, 0) != n for t, n in counts.items()):
         out.append(f'{bag}: per-topic counts {counts} but metadata.yaml lists {listed}')
     return out
@@ -257,7 +315,10 @@ def test_every_process_exits_cleanly_on_signals_at_random_moments(ros_context, e
         done, bag = run_graph(executor, watch, rng, tmp_path, graph, phase, kinds)
         trials += done
         for t in done:
-            failures += [f'graph {graph}: {t.describe()}: {p}\n{log_text(t)[-2000:]}' for p in problems_of(t)]
+            failures += [
+                f'graph {graph}: {t.describe()}: {p}\n{log_text(t)[-2000:]}'
+                for p in problems_of(t)
+            ]
         failures += [f'graph {graph} ({phase}): {p}' for p in bag_problems(bag)]
     print('\n'.join(t.describe() for t in trials))
     assert len(trials) >= 20

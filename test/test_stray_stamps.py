@@ -11,23 +11,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from ac_controller.adcbc import AdaptiveController, AdcbcLaw
-from ac_loop.closed_loop import Scenario, run_closed_loop
-from ac_trajectory.cycloid import CycloidTrajectory
-
 import rclpy
-
+from plant_stand_in import DQ, DT, INFO, Q, StandIn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC
 from ac_common.ros import LOOP_QOS
 from ac_common.stamps import stamp_to_ns
+from ac_controller.adcbc import AdaptiveController, AdcbcLaw
 from ac_controller.controller_node import ControllerNode
+from ac_loop.closed_loop import Scenario, run_closed_loop
 from ac_sim.sim_node import CraneSimNode
-from ac_trajectory.trajectory_node import DIAGNOSTICS_STATUS as TRAJECTORY_STATUS, TrajectoryNode
-from plant_stand_in import DQ, DT, INFO, Q, StandIn
+from ac_trajectory.cycloid import CycloidTrajectory
+from ac_trajectory.trajectory_node import DIAGNOSTICS_STATUS as TRAJECTORY_STATUS
+from ac_trajectory.trajectory_node import TrajectoryNode
 
 pytestmark = pytest.mark.ros
 
@@ -55,8 +53,11 @@ def test_one_stray_clock_tick_does_not_stop_the_trajectory(ros_context, executor
     for node in (trajectory, plant.node):
         executor.add_node(node)
     plant.send_info()
-    assert spin(executor, lambda: trajectory._timeline.info == INFO and plant.clock_pub.get_subscription_count(),
-                timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: trajectory._timeline.info == INFO and plant.clock_pub.get_subscription_count(),
+        timeout_sec=10.0,
+    )
     for k, stamp in enumerate([0, DT, 2 * DT]):
         plant.tick(stamp)
         assert spin(executor, lambda: len(plant.references) == k + 1, timeout_sec=5.0)
@@ -66,9 +67,16 @@ def test_one_stray_clock_tick_does_not_stop_the_trajectory(ros_context, executor
         plant.tick(stamp)
         assert spin(executor, lambda: plant.references[-1] == stamp, timeout_sec=5.0)
     assert plant.references == [0, DT, 2 * DT, 3 * DT, 4 * DT]
-    assert spin(executor, lambda: any(s.name == TRAJECTORY_STATUS and s.level == s.WARN
-                                      and 'off the plant\'s timeline' in s.message for s in plant.reports),
-                timeout_sec=5.0)
+    assert spin(
+        executor,
+        lambda: any(
+            s.name == TRAJECTORY_STATUS
+            and s.level == s.WARN
+            and 'off the plant\'s timeline' in s.message
+            for s in plant.reports
+        ),
+        timeout_sec=5.0,
+    )
 
 
 def _controller_rig(ros_context, executor, spin):
@@ -77,12 +85,21 @@ def _controller_rig(ros_context, executor, spin):
     for node in (controller, plant.node):
         executor.add_node(node)
     plant.send_info()
-    assert spin(executor, lambda: controller._timeline.info == INFO and plant.state_pub.get_subscription_count()
-                and plant.ref_pub.get_subscription_count(), timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: (
+            controller._timeline.info == INFO
+            and plant.state_pub.get_subscription_count()
+            and plant.ref_pub.get_subscription_count()
+        ),
+        timeout_sec=10.0,
+    )
     return controller, plant
 
 
-def test_a_stray_state_and_reference_pair_is_refused_and_the_loop_goes_on(ros_context, executor, spin):
+def test_a_stray_state_and_reference_pair_is_refused_and_the_loop_goes_on(
+    ros_context, executor, spin
+):
     controller, plant = _controller_rig(ros_context, executor, spin)
     for k in range(3):
         plant.pair(k * DT)
@@ -90,9 +107,16 @@ def test_a_stray_state_and_reference_pair_is_refused_and_the_loop_goes_on(ros_co
     plant.pair(2 * DT + STRAY, q=STRAY_Q)
     assert spin(executor, lambda: controller.refused['off_timeline'] == 2, timeout_sec=5.0)
     # With no step to report, /diagnostics still says what was refused, on the wall clock.
-    assert spin(executor, lambda: any(s.name.startswith('ac_controller') and s.level == s.ERROR
-                                      and 'off the plant\'s timeline' in s.message for s in plant.reports),
-                timeout_sec=5.0)
+    assert spin(
+        executor,
+        lambda: any(
+            s.name.startswith('ac_controller')
+            and s.level == s.ERROR
+            and 'off the plant\'s timeline' in s.message
+            for s in plant.reports
+        ),
+        timeout_sec=5.0,
+    )
     for k in (3, 4):  # the real inputs are answered, not refused as stale
         plant.pair(k * DT)
         assert spin(executor, lambda: len(plant.commands) == k + 1, timeout_sec=5.0)
@@ -103,7 +127,9 @@ def test_a_stray_state_and_reference_pair_is_refused_and_the_loop_goes_on(ros_co
     assert all(tuple(c.position) == Q and tuple(c.velocity) == DQ for c in plant.commands)
 
 
-def test_a_fresh_controller_reached_by_a_stray_first_finds_the_plant_again(ros_context, executor, spin):
+def test_a_fresh_controller_reached_by_a_stray_first_finds_the_plant_again(
+    ros_context, executor, spin
+):
     controller, plant = _controller_rig(ros_context, executor, spin)
     plant.pair(STRAY)  # adopted: a fresh node has no timeline yet
     assert spin(executor, lambda: len(plant.commands) == 1, timeout_sec=5.0)
@@ -141,7 +167,9 @@ class Watch:
 def test_a_run_with_stray_stamps_injected_is_the_offline_loop(ros_context, executor, spin):
     duration = 1.0
     watch = Watch(ros_context)
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=duration)])
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=duration)]
+    )
     trajectory = TrajectoryNode(context=ros_context)
     controller = ControllerNode(context=ros_context)
     for node in (watch.node, sim, trajectory, controller):
@@ -150,24 +178,43 @@ def test_a_run_with_stray_stamps_injected_is_the_offline_loop(ros_context, execu
 
     stray = StandIn(ros_context, name='stray_source')  # a bag replayed with --clock, say
     executor.add_node(stray.node)
-    assert spin(executor, lambda: stray.clock_pub.get_subscription_count() >= 2
-                and stray.state_pub.get_subscription_count() >= 2 and stray.ref_pub.get_subscription_count() >= 1,
-                timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: (
+            stray.clock_pub.get_subscription_count() >= 2
+            and stray.state_pub.get_subscription_count() >= 2
+            and stray.ref_pub.get_subscription_count() >= 1
+        ),
+        timeout_sec=10.0,
+    )
     pending = sim._plant.stamp_ns
     stray.tick(pending + STRAY)
     stray.pair(pending + STRAY, q=STRAY_Q)
     # Refused by the timeline rule or, once the graph shows the extra publishers, as a
     # second plant's; the plant pauses meanwhile.
-    assert spin(executor, lambda: sum(trajectory.refused.values()) >= 1 and sum(controller.refused.values()) >= 2
-                and sim.second_plant is not None, timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: (
+            sum(trajectory.refused.values()) >= 1
+            and sum(controller.refused.values()) >= 2
+            and sim.second_plant is not None
+        ),
+        timeout_sec=10.0,
+    )
     assert 'stray_source' in sim.second_plant and 'gid' in sim.second_plant
     executor.remove_node(stray.node)
     stray.node.destroy_node()
 
-    assert spin(executor, lambda: sim.finished, timeout_sec=60.0), (sim.step_index, sim.second_plant)
+    assert spin(executor, lambda: sim.finished, timeout_sec=60.0), (
+        sim.step_index,
+        sim.second_plant,
+    )
     steps = int(duration * 1000)
-    assert spin(executor, lambda: len(watch.states) == steps + 1 and len(watch.commands) == steps + 1,
-                timeout_sec=10.0)
+    assert spin(
+        executor,
+        lambda: len(watch.states) == steps + 1 and len(watch.commands) == steps + 1,
+        timeout_sec=10.0,
+    )
     offline = run_closed_loop(Scenario(duration=duration), AdcbcLaw())
     assert sorted(watch.states) == list(offline.stamp_ns)
     assert all(len(v) == 1 for v in watch.states.values()), 'one state per stamp'

@@ -1,7 +1,6 @@
 """Session fixtures: bags of offline closed-loop runs (see analysis_bags.py)."""
 
 import pytest
-
 from analysis_bags import simulate, write_bag
 
 
@@ -19,7 +18,9 @@ def nominal_bag(tmp_path_factory, nominal_run):
 @pytest.fixture(scope='session')
 def plain_bag(tmp_path_factory, nominal_run):
     """The same run without /ac/controller_state (e from q − P, ϑ from params)."""
-    return write_bag(tmp_path_factory.mktemp('bags') / 'plain', nominal_run, controller_state=False)
+    return write_bag(
+        tmp_path_factory.mktemp('bags') / 'plain', nominal_run, controller_state=False
+    )
 
 
 @pytest.fixture(scope='session')

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 import yaml
+from analysis_bags import SAMPLES, STEPS, degrees
 
 from ac_analysis.analyze import main
 from ac_analysis.plots import comparison_figure
@@ -21,7 +22,6 @@ from ac_analysis.summary import summarize, tracking
 from ac_common.interface import JOINT_NAMES
 from ac_common.parameter_spec import resolve
 from ac_controller.parameters import CONTROLLER_SPECS, build_bound
-from analysis_bags import SAMPLES, STEPS, degrees
 
 DT = 1e-3
 
@@ -34,8 +34,8 @@ def expected_joint_metrics(result, rows):
     return {
         'max_bound_ratio': np.max(np.abs(e) / bound, axis=0),
         'max_abs_error_deg': degrees(np.max(np.abs(e), axis=0)),
-        'rms_error_rad': np.sqrt(np.mean(e ** 2, axis=0)),
-        'rms_error_deg': degrees(np.sqrt(np.mean(e ** 2, axis=0))),
+        'rms_error_rad': np.sqrt(np.mean(e**2, axis=0)),
+        'rms_error_deg': degrees(np.sqrt(np.mean(e**2, axis=0))),
         'final_error_rad': e[-1],
         'final_error_deg': degrees(e[-1]),
         'max_abs_u_Nm': np.max(np.abs(u), axis=0),
@@ -61,15 +61,31 @@ def test_metrics_from_the_controller_state_match_the_simulation(nominal_bag, nom
     assert_metrics(m['joints'], expected_joint_metrics(nominal_run, slice(0, STEPS)))
     assert [j['first_bound_crossing_s'] for j in m['joints']] == [None, None]
     lo, hi = nominal_run.alpha.min(axis=0), nominal_run.alpha.max(axis=0)
-    assert m['alpha_range'] == {f'alpha_{i + 1}': {'min': pytest.approx(lo[i], rel=1e-15),
-                                                  'max': pytest.approx(hi[i], rel=1e-15)} for i in range(3)}
-    assert m['counts'] == {'joint_states': STEPS + 1, 'reference': STEPS + 1, 'effort_command': STEPS,
-                           'controller_state': STEPS}
-    assert m['missing'] == {'reference': 0, 'effort_command': 0, 'controller_state': 0, 'state_steps': 0}
+    assert m['alpha_range'] == {
+        f'alpha_{i + 1}': {
+            'min': pytest.approx(lo[i], rel=1e-15),
+            'max': pytest.approx(hi[i], rel=1e-15),
+        }
+        for i in range(3)
+    }
+    assert m['counts'] == {
+        'joint_states': STEPS + 1,
+        'reference': STEPS + 1,
+        'effort_command': STEPS,
+        'controller_state': STEPS,
+    }
+    assert m['missing'] == {
+        'reference': 0,
+        'effort_command': 0,
+        'controller_state': 0,
+        'state_steps': 0,
+    }
     assert m['duration_s'] == pytest.approx((STEPS - 1) * DT)
 
 
-def test_without_controller_state_the_error_is_q_minus_p_and_the_bound_comes_from_params(plain_bag, nominal_run):
+def test_without_controller_state_the_error_is_q_minus_p_and_the_bound_comes_from_params(
+    plain_bag, nominal_run
+):
     run = load_run(plain_bag)
     unbounded = summarize(run).to_dict()
     assert unbounded['bound_source'] is None and unbounded['alpha_range'] is None
@@ -83,10 +99,14 @@ def test_without_controller_state_the_error_is_q_minus_p_and_the_bound_comes_fro
     assert_metrics(bounded['joints'], expected_joint_metrics(nominal_run, slice(None)))
 
 
-def test_first_crossing_of_a_bound_that_shrinks_faster_than_the_error(plain_bag, nominal_run, tmp_path):
+def test_first_crossing_of_a_bound_that_shrinks_faster_than_the_error(
+    plain_bag, nominal_run, tmp_path
+):
     # ϑ(t) = (ϑ0 − ϑ∞) e^(−λt) + ϑ∞ (Eq. 8) with λ = 5 /s and ϑ∞ = 0.05°: the error,
     # which starts at (5°, 3°) and decays more slowly, leaves it within the first second.
-    params = write_params(tmp_path / 'tight.yaml', bound_decay_rate=[5.0, 5.0], bound_final_deg=[0.05, 0.05])
+    params = write_params(
+        tmp_path / 'tight.yaml', bound_decay_rate=[5.0, 5.0], bound_final_deg=[0.05, 0.05]
+    )
     t = nominal_run.time
     theta_deg = (np.array([10.0, 8.0]) - 0.05) * np.exp(-5.0 * t[:, None]) + 0.05
     outside = degrees(np.abs(nominal_run.error)) >= theta_deg
@@ -106,7 +126,9 @@ def test_regression_is_exactly_zero_for_the_recording_controller(nominal_bag):
     assert result.identical
 
 
-@pytest.mark.parametrize('override', [{'kappa': 0.2}, {'adaptation_gain': 0.2}, {'servo_gain': [5.0, 6.0]}])
+@pytest.mark.parametrize(
+    'override', [{'kappa': 0.2}, {'adaptation_gain': 0.2}, {'servo_gain': [5.0, 6.0]}]
+)
 def test_regression_differs_for_a_changed_gain(nominal_bag, override):
     result = regression_check(load_run(nominal_bag), override)
     assert result.max_abs_diff_Nm[0] > 0.0 or result.max_abs_diff_Nm[1] > 0.0
@@ -115,9 +137,15 @@ def test_regression_differs_for_a_changed_gain(nominal_bag, override):
 
 def test_params_file_sections_and_node_only_parameters(tmp_path):
     both = tmp_path / 'p.yaml'
-    both.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'use_sim_time': True, 'kappa': 0.3}},
-                                    'ac_controller': {'ros__parameters': {'phi': 0.02}},
-                                    'ac_sim': {'ros__parameters': {'dt': 0.001}}}))
+    both.write_text(
+        yaml.safe_dump(
+            {
+                '/**': {'ros__parameters': {'use_sim_time': True, 'kappa': 0.3}},
+                'ac_controller': {'ros__parameters': {'phi': 0.02}},
+                'ac_sim': {'ros__parameters': {'dt': 0.001}},
+            }
+        )
+    )
     assert controller_parameters(both) == {'kappa': 0.3, 'phi': 0.02}
     assert controller_parameters(None) == {}
 
@@ -139,8 +167,22 @@ def test_comparison_figure_overlays_every_run(nominal_bag, stiff_bag):
 def test_cli_writes_json_table_and_png(nominal_bag, stiff_bag, nominal_run, tmp_path, capsys):
     out, png = tmp_path / 'metrics.json', tmp_path / 'compare.png'
     params = write_params(tmp_path / 'sec52.yaml', kappa=0.1, use_sim_time=True)
-    rc = main([str(nominal_bag), str(stiff_bag), '--labels', 'nominal', 'stiff', '--json', str(out),
-               '--plot', str(png), '--regression', '--params-file', str(params)])
+    rc = main(
+        [
+            str(nominal_bag),
+            str(stiff_bag),
+            '--labels',
+            'nominal',
+            'stiff',
+            '--json',
+            str(out),
+            '--plot',
+            str(png),
+            '--regression',
+            '--params-file',
+            str(params),
+        ]
+    )
     assert rc == 0
     table = capsys.readouterr().out
     assert 'main_boom_joint' in table and 'identical' in table and 'DIFFERS' in table
@@ -148,18 +190,43 @@ def test_cli_writes_json_table_and_png(nominal_bag, stiff_bag, nominal_run, tmp_
     doc = json.loads(out.read_text())
     assert doc['params_file'] == str(params)
     nominal, stiff = doc['bags']
-    assert set(nominal) == {'label', 'path', 'duration_s', 'error_source', 'bound_source', 'joints',
-                            'alpha_range', 'counts', 'missing', 'duplicates', 'skipped_topics', 'regression',
-                            'assumption_w'}
+    assert set(nominal) == {
+        'label',
+        'path',
+        'duration_s',
+        'error_source',
+        'bound_source',
+        'joints',
+        'alpha_range',
+        'counts',
+        'missing',
+        'duplicates',
+        'skipped_topics',
+        'regression',
+        'assumption_w',
+    }
     assert nominal['assumption_w'] is None  # these bags carry no /ac/plant_truth
     assert set(nominal['joints'][0]) == {
-        'joint', 'max_bound_ratio', 'first_bound_crossing_s', 'max_abs_error_rad', 'max_abs_error_deg',
-        'rms_error_rad', 'rms_error_deg', 'final_error_rad', 'final_error_deg', 'max_abs_u_Nm',
-        'chattering_Nm_per_s'}
+        'joint',
+        'max_bound_ratio',
+        'first_bound_crossing_s',
+        'max_abs_error_rad',
+        'max_abs_error_deg',
+        'rms_error_rad',
+        'rms_error_deg',
+        'final_error_rad',
+        'final_error_deg',
+        'max_abs_u_Nm',
+        'chattering_Nm_per_s',
+    }
     assert (nominal['label'], stiff['label']) == ('nominal', 'stiff')
     assert_metrics(nominal['joints'], expected_joint_metrics(nominal_run, slice(0, STEPS)))
-    assert nominal['regression'] == {'max_abs_diff_Nm': [0.0, 0.0], 'steps_compared': STEPS,
-                                     'steps_fed': STEPS + 1, 'identical': True}
+    assert nominal['regression'] == {
+        'max_abs_diff_Nm': [0.0, 0.0],
+        'steps_compared': STEPS,
+        'steps_fed': STEPS + 1,
+        'identical': True,
+    }
     assert stiff['regression']['identical'] is False  # recorded with κ = 0.2, ξ = 8
 
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

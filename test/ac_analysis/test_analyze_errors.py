@@ -31,7 +31,7 @@ def empty_directory(good, tmp_path):
 def truncated(good, tmp_path):
     bag, mcap = copy_bag(good, tmp_path)
     data = mcap.read_bytes()
-    mcap.write_bytes(data[:len(data) // 2])
+    mcap.write_bytes(data[: len(data) // 2])
     return bag, mcap
 
 
@@ -88,6 +88,7 @@ def damaged_chunk(good, tmp_path):
 def not_the_stack(good, tmp_path):
     """A readable bag of another application: the topics the analysis needs are missing."""
     from analysis_bags import SAMPLES
+
     shutil.copy(SAMPLES / 'only_topics.mcap', tmp_path / 'other.mcap')
     return tmp_path / 'other.mcap', tmp_path / 'other.mcap'
 
@@ -109,12 +110,16 @@ CASES = [
 
 
 @pytest.mark.parametrize('make, words', CASES, ids=[c[0].__name__ for c in CASES])
-def test_a_bag_that_cannot_be_read_is_named_with_its_fault(nominal_bag, tmp_path, capsys, make, words):
+def test_a_bag_that_cannot_be_read_is_named_with_its_fault(
+    nominal_bag, tmp_path, capsys, make, words
+):
     path, culprit = make(nominal_bag, tmp_path)
     assert main([str(path)]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
-    assert err.startswith('ac_analyze: error: ') and len(err) > len('ac_analyze: error: ') + 10, err
+    assert err.startswith('ac_analyze: error: ') and len(err) > len('ac_analyze: error: ') + 10, (
+        err
+    )
     assert str(culprit) in err, err
     for word in words:
         assert word.lower() in err.lower(), err

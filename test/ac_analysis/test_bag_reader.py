@@ -3,6 +3,7 @@
 import shutil
 
 import pytest
+from analysis_bags import SAMPLES, STEPS, msgdef
 from mcap.reader import make_reader
 from mcap.stream_reader import CRCValidationError
 from mcap.writer import CompressionType
@@ -10,7 +11,6 @@ from mcap_ros2.writer import Writer
 
 from ac_analysis.bag_reader import BagError, BagReader, UndecodableTopicWarning, mcap_files
 from ac_analysis.run_data import load_run
-from analysis_bags import SAMPLES, STEPS, msgdef
 
 
 def test_rosbag2_only_topics_sample_opens():
@@ -27,7 +27,10 @@ def test_rosbag2_sample_with_undecodable_service_events_skips_them_and_reads_the
     with pytest.warns(UndecodableTopicWarning):
         topics = sorted(m.topic for m in reader.messages())
     assert topics == ['/test_topic1', '/test_topic2']
-    assert set(reader.skipped) == {'/test_service1/_service_event', '/test_service2/_service_event'}
+    assert set(reader.skipped) == {
+        '/test_service1/_service_event',
+        '/test_service2/_service_event',
+    }
 
 
 def test_a_rosbag2_directory_and_its_bare_mcap_read_the_same(nominal_bag):
@@ -66,7 +69,9 @@ def test_a_corrupted_chunk_is_an_error(tmp_path, compression):
     data = bytearray(path.read_bytes())
     with open(path, 'rb') as stream:
         (chunk,) = make_reader(stream).get_summary().chunk_indexes
-    data[chunk.chunk_start_offset + chunk.chunk_length - 20] ^= 0xFF  # a byte of the chunk's records
+    data[chunk.chunk_start_offset + chunk.chunk_length - 20] ^= (
+        0xFF  # a byte of the chunk's records
+    )
     path.write_bytes(bytes(data))
     # Uncompressed, only the CRC notices; zstd's own frame check may notice first.
     expected = CRCValidationError if compression == CompressionType.NONE else Exception

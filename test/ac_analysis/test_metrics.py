@@ -5,21 +5,35 @@ import math
 import numpy as np
 import pytest
 
-from ac_analysis.metrics import (bound_ratio, chattering, first_crossing_time, joint_metrics, missing_stamps,
-                                 rms, stamp_gaps, value_range)
+from ac_analysis.metrics import (
+    bound_ratio,
+    chattering,
+    first_crossing_time,
+    joint_metrics,
+    missing_stamps,
+    rms,
+    stamp_gaps,
+    value_range,
+)
 
 DT = 1e-3
 
 
-@pytest.mark.parametrize('amplitude, frequency, duration', [(2.0, 1.0, 10.0), (150.0, 5.0, 4.0), (0.5, 25.0, 2.0)])
-def test_chattering_of_a_square_wave_is_its_total_variation_per_second(amplitude, frequency, duration):
+@pytest.mark.parametrize(
+    'amplitude, frequency, duration', [(2.0, 1.0, 10.0), (150.0, 5.0, 4.0), (0.5, 25.0, 2.0)]
+)
+def test_chattering_of_a_square_wave_is_its_total_variation_per_second(
+    amplitude, frequency, duration
+):
     # ±A with a period of 1/f: 2·f·T jumps of 2A over T seconds, so TV/T = 4·A·f.
     half_period = int(round(1.0 / (2.0 * frequency * DT)))
     k = np.arange(int(round(duration / DT)) + 1)
     u = amplitude * np.where((k // half_period) % 2 == 0, 1.0, -1.0)
     u = np.column_stack([u, 0.5 * u])
     tv = chattering(k * DT, u)
-    assert tv == pytest.approx([4.0 * amplitude * frequency, 2.0 * amplitude * frequency], rel=1e-12)
+    assert tv == pytest.approx(
+        [4.0 * amplitude * frequency, 2.0 * amplitude * frequency], rel=1e-12
+    )
 
 
 def test_chattering_of_a_constant_is_zero_and_needs_two_samples():

@@ -10,8 +10,9 @@ import os
 from pathlib import Path
 from typing import Callable, Dict, List
 
-from ac_common.interface import JOINT_NAMES, STACK_TOPICS
 from rosbag2_samples import rosbag2_samples
+
+from ac_common.interface import JOINT_NAMES, STACK_TOPICS
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -30,7 +31,7 @@ def subprocess_env():
 
 
 def stack_messages(n: int) -> Dict[str, List[object]]:
-    """n distinct messages for every topic of STACK_TOPICS (values depend on the index)."""
+    """`n` distinct messages for every topic of STACK_TOPICS (values depend on the index)."""
     from builtin_interfaces.msg import Duration, Time
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rosgraph_msgs.msg import Clock
@@ -41,8 +42,12 @@ def stack_messages(n: int) -> Dict[str, List[object]]:
         return Time(sec=i // 1000, nanosec=(i % 1000) * 1_000_000)
 
     def joint_state(i, scale):
-        return JointState(name=list(JOINT_NAMES), position=[scale * i, -0.5 * i],
-                          velocity=[0.25 * i, 1.0], effort=[float(i), 2.0 * i])
+        return JointState(
+            name=list(JOINT_NAMES),
+            position=[scale * i, -0.5 * i],
+            velocity=[0.25 * i, 1.0],
+            effort=[float(i), 2.0 * i],
+        )
 
     def fill_header(msg, i):
         msg.header.stamp = stamp(i)
@@ -52,16 +57,29 @@ def stack_messages(n: int) -> Dict[str, List[object]]:
     def trajectory(i):
         msg = JointTrajectory(joint_names=list(JOINT_NAMES))
         fill_header(msg, i)
-        msg.points = [JointTrajectoryPoint(positions=[0.1 * i, 0.2 * i], velocities=[1.0, 2.0],
-                                           accelerations=[0.0, -1.0],
-                                           time_from_start=Duration(sec=k, nanosec=i))
-                      for k in range(3)]
+        msg.points = [
+            JointTrajectoryPoint(
+                positions=[0.1 * i, 0.2 * i],
+                velocities=[1.0, 2.0],
+                accelerations=[0.0, -1.0],
+                time_from_start=Duration(sec=k, nanosec=i),
+            )
+            for k in range(3)
+        ]
         return msg
 
     def diagnostics(i):
-        msg = DiagnosticArray(status=[DiagnosticStatus(
-            level=DiagnosticStatus.OK, name='ac_controller/state', message=f'step {i}',
-            hardware_id='crane', values=[KeyValue(key='e', value=repr(0.5 * i))])])
+        msg = DiagnosticArray(
+            status=[
+                DiagnosticStatus(
+                    level=DiagnosticStatus.OK,
+                    name='ac_controller/state',
+                    message=f'step {i}',
+                    hardware_id='crane',
+                    values=[KeyValue(key='e', value=repr(0.5 * i))],
+                )
+            ]
+        )
         return fill_header(msg, i)
 
     makers: Dict[str, Callable[[int], object]] = {
@@ -76,6 +94,7 @@ def stack_messages(n: int) -> Dict[str, List[object]]:
 @functools.lru_cache(maxsize=1)
 def _typestore():
     from rosbags.typesys import Stores, get_typestore
+
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -88,6 +107,7 @@ def cdr(msg) -> bytes:
     import array
 
     import numpy as np
+
     store = _typestore()
 
     def name_of(m):
@@ -97,13 +117,17 @@ def cdr(msg) -> bytes:
         fields = {}
         for field, field_type in m.get_fields_and_field_types().items():
             value = getattr(m, field)
-            if field_type in ('byte', 'octet'):   # rclpy gives bytes of length 1, rosbags an int
+            if field_type in ('byte', 'octet'):  # rclpy gives bytes of length 1, rosbags an int
                 value = value[0]
             elif hasattr(value, 'get_fields_and_field_types'):
                 value = convert(value)
             elif isinstance(value, (array.array, np.ndarray)):
                 value = np.array(value)
-            elif isinstance(value, list) and value and hasattr(value[0], 'get_fields_and_field_types'):
+            elif (
+                isinstance(value, list)
+                and value
+                and hasattr(value[0], 'get_fields_and_field_types')
+            ):
                 value = [convert(v) for v in value]
             fields[field] = value
         return store.types[name_of(m)](**fields)

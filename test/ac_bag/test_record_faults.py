@@ -18,6 +18,7 @@ import sys
 
 import pytest
 import yaml
+from bag_helpers import REPO, cdr, subprocess_env
 from mcap.reader import make_reader
 
 from ac_bag.bagmeta import OfferedQos
@@ -26,7 +27,6 @@ from ac_bag.msgdef import message_class, message_definition, type_hash
 from ac_bag.recover import recover
 from ac_bag.resend_filter import ResendFilter, has_leading_stamp
 from ac_common.interface import JOINT_NAMES, JOINT_STATES_TOPIC
-from bag_helpers import REPO, cdr, subprocess_env
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 LOOP_OFFER = OfferedQos(reliability='reliable', durability='transient_local')
@@ -34,7 +34,10 @@ LOOP_OFFER = OfferedQos(reliability='reliable', durability='transient_local')
 
 def joint_state(i: int, values: int = 4):
     from sensor_msgs.msg import JointState
-    msg = JointState(name=['a', 'b'], position=[float(i)] + [float(i * 7 + k) for k in range(values - 1)])
+
+    msg = JointState(
+        name=['a', 'b'], position=[float(i)] + [float(i * 7 + k) for k in range(values - 1)]
+    )
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 10**9)
     return msg
 
@@ -43,11 +46,14 @@ def read_positions(bag_dir):
     """position[0] of each message of the bag's file, in file order, and metadata.yaml."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
+
     with open(next(bag_dir.glob('*.mcap')), 'rb') as f:
         reader = make_reader(f, validate_crcs=True)
         assert reader.get_summary() is not None
-        got = [int(deserialize_message(m.data, JointState).position[0])
-               for _, _, m in reader.iter_messages(log_time_order=False)]
+        got = [
+            int(deserialize_message(m.data, JointState).position[0])
+            for _, _, m in reader.iter_messages(log_time_order=False)
+        ]
     info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     return got, info
 
@@ -61,7 +67,7 @@ class FullDisk:
     def write(self, data) -> int:
         if self.room <= 0:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        n = self.real.write(bytes(data[:self.room]))
+        n = self.real.write(bytes(data[: self.room]))
         self.room -= n
         return n
 
@@ -72,16 +78,26 @@ class FullDisk:
 def crane_state(i: int):
     """A /joint_states message of the stack (the analysis reads it)."""
     from sensor_msgs.msg import JointState
-    msg = JointState(name=list(JOINT_NAMES), position=[float(i), 0.5], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+
+    msg = JointState(
+        name=list(JOINT_NAMES), position=[float(i), 0.5], velocity=[0.0, 0.0], effort=[0.0, 0.0]
+    )
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 10**9)
     return msg
 
 
-def bag_with_a_full_disk(bag_dir, room_after_start: int, n: int = 400, make=lambda i: joint_state(i, values=50)):
+def bag_with_a_full_disk(
+    bag_dir, room_after_start: int, n: int = 400, make=lambda i: joint_state(i, values=50)
+):
     """A writer whose disk fills `room_after_start` bytes after its first chunk."""
     writer = BagWriter(bag_dir, compression='none', chunk_size=4096)
-    channel = writer.add_topic(JOINT_STATES_TOPIC, JOINT_STATE, message_definition(JOINT_STATE),
-                               type_hash(JOINT_STATE), [LOOP_OFFER])
+    channel = writer.add_topic(
+        JOINT_STATES_TOPIC,
+        JOINT_STATE,
+        message_definition(JOINT_STATE),
+        type_hash(JOINT_STATE),
+        [LOOP_OFFER],
+    )
     payloads = [cdr(make(i)) for i in range(n)]
     for i in range(20):
         writer.write(channel, i, i, payloads[i])
@@ -95,11 +111,14 @@ def bag_with_a_full_disk(bag_dir, room_after_start: int, n: int = 400, make=lamb
     return writer, written
 
 
+@pytest.mark.ros
 def test_a_full_disk_stops_recording_and_the_bag_is_finished(tmp_path):
     bag = tmp_path / 'bag'
     writer, written = bag_with_a_full_disk(bag, room_after_start=10_000)
     assert writer.error is not None
-    assert str(writer.path) in writer.error and 'No space left on device' in writer.error, writer.error
+    assert str(writer.path) in writer.error and 'No space left on device' in writer.error, (
+        writer.error
+    )
     assert writer.message_count > written  # the chunks that fitted are kept
     kept = writer.message_count
     writer._file = writer._file.real  # the summary goes where the reserve was freed
@@ -112,6 +131,7 @@ def test_a_full_disk_stops_recording_and_the_bag_is_finished(tmp_path):
     assert not list(bag.glob('.*reserve'))
 
 
+@pytest.mark.ros
 def test_no_room_even_for_the_summary_leaves_a_recoverable_file(tmp_path):
     bag = tmp_path / 'bag'
     writer, _ = bag_with_a_full_disk(bag, room_after_start=10_000)
@@ -125,8 +145,10 @@ def test_no_room_even_for_the_summary_leaves_a_recoverable_file(tmp_path):
     assert got == list(range(kept)) and info['message_count'] == kept
 
 
+@pytest.mark.ros
 def test_ac_analyze_names_the_cut_short_file(tmp_path, capsys):
     from ac_analysis.analyze import main
+
     bag = tmp_path / 'bag'
     writer, _ = bag_with_a_full_disk(bag, room_after_start=0, make=crane_state)
     writer.close()
@@ -136,10 +158,12 @@ def test_ac_analyze_names_the_cut_short_file(tmp_path, capsys):
     assert str(writer.path) in err and 'cut short' in err and 'ac_record --recover' in err, err
 
 
+@pytest.mark.ros
 def test_a_byte_identical_copy_with_the_same_stamp_is_dropped():
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
+
     assert has_leading_stamp(JointState) and has_leading_stamp(Clock)
     assert not has_leading_stamp(message_class('std_msgs/msg/String'))
     keep = ResendFilter(recent=4)
@@ -158,8 +182,11 @@ def test_a_byte_identical_copy_with_the_same_stamp_is_dropped():
 
 def small_filesystem(path, size='2m'):
     path.mkdir()
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        ['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
+        capture_output=True,
+        text=True,
+    )
     if done.returncode != 0:
         pytest.skip(f'cannot mount a {size} tmpfs for the full-disk test: {done.stderr.strip()}')
 
@@ -173,24 +200,43 @@ def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path, 
 
     from ac_bag.record_node import DIAGNOSTICS_STATUS
     from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
+
     small = tmp_path / 'small'
     small_filesystem(small)
     bag = small / 'bag'
     log = tmp_path / 'ac_record.log'
     try:
         with open(log, 'w') as out:
-            proc = subprocess.Popen([sys.executable, '-m', 'ac_bag.record_node', '-o', str(bag), '--compression',
-                                     'none', JOINT_STATES_TOPIC], cwd=str(REPO), env=subprocess_env(),
-                                    stdout=out, stderr=subprocess.STDOUT)
+            proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    '-m',
+                    'ac_bag.record_node',
+                    '-o',
+                    str(bag),
+                    '--compression',
+                    'none',
+                    JOINT_STATES_TOPIC,
+                ],
+                cwd=str(REPO),
+                env=subprocess_env(),
+                stdout=out,
+                stderr=subprocess.STDOUT,
+            )
         node = rclpy.create_node('full_disk_source', context=ros_context)
         executor.add_node(node)
         reports = []
-        node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: reports.extend(
-            s for s in m.status if s.name == DIAGNOSTICS_STATUS), DIAGNOSTICS_QOS)
+        node.create_subscription(
+            DiagnosticArray,
+            '/diagnostics',
+            lambda m: reports.extend(s for s in m.status if s.name == DIAGNOSTICS_STATUS),
+            DIAGNOSTICS_QOS,
+        )
         publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
 
         def step():
             executor.spin_once(timeout_sec=0.01)
+
         assert spin(step, lambda: publisher.get_subscription_count() > 0, 20.0)
         # 8 kB a message, uncompressed: 2 MB hold about 250 of them.
         published = [0]
@@ -200,18 +246,23 @@ def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path, 
                 publisher.publish(joint_state(published[0], values=1000))
                 published[0] += 1
             return bool(reports)
+
         assert spin(step, publish_until_reported, 60.0), log.read_text()
         report = reports[0]
         assert report.level == report.ERROR
-        assert str(bag) in report.message and 'No space left on device' in report.message, report.message
+        assert str(bag) in report.message and 'No space left on device' in report.message, (
+            report.message
+        )
         assert proc.poll() is None, 'the recorder keeps running'
         assert publisher.wait_for_all_acked(Duration(seconds=10))
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 0, log.read_text()
         text = log.read_text()
         assert 'Traceback' not in text, text
-        assert any('[ERROR]' in line and str(bag) in line and 'No space left on device' in line
-                   for line in text.splitlines()), text
+        assert any(
+            '[ERROR]' in line and str(bag) in line and 'No space left on device' in line
+            for line in text.splitlines()
+        ), text
         got, info = read_positions(bag)
         assert 0 < len(got) < published[0]
         assert got == list(range(len(got)))  # what was written is intact, in order
@@ -229,7 +280,12 @@ def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path, 
 def test_a_lockstep_bag_holds_each_step_once(tmp_path):
     from rclpy.serialization import deserialize_message
 
-    from ac_common.interface import CLOCK_TOPIC, EFFORT_COMMAND_TOPIC, PLANT_TRUTH_TOPIC, REFERENCE_TOPIC
+    from ac_common.interface import (
+        CLOCK_TOPIC,
+        EFFORT_COMMAND_TOPIC,
+        PLANT_TRUTH_TOPIC,
+        REFERENCE_TOPIC,
+    )
     from ac_common.stamps import stamp_to_ns
     from ac_experiment.graph import GraphSpec, run_graph
 
@@ -238,23 +294,39 @@ def test_a_lockstep_bag_holds_each_step_once(tmp_path):
             return stamp_to_ns(msg.clock)
         header = getattr(msg, 'header', None)
         return None if header is None else stamp_to_ns(header.stamp)
+
     duration, dt_ns = 1.0, 1_000_000
     steps = int(duration * 1e9) // dt_ns
-    result = run_graph(GraphSpec(bag_dir=tmp_path / 'bag', log_dir=tmp_path / 'log',
-                                 overrides={'ac_sim': {'duration': duration}}, timeout_sec=180.0))
+    result = run_graph(
+        GraphSpec(
+            bag_dir=tmp_path / 'bag',
+            log_dir=tmp_path / 'log',
+            overrides={'ac_sim': {'duration': duration}},
+            timeout_sec=180.0,
+        )
+    )
     assert result.ok, result.describe_failure()
     stamps = {}
     with open(tmp_path / 'bag' / 'bag_0.mcap', 'rb') as f:
-        for schema, channel, m in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
-            stamp = stamp_of(channel.topic, deserialize_message(m.data, message_class(schema.name)))
+        for schema, channel, m in make_reader(f, validate_crcs=True).iter_messages(
+            log_time_order=False
+        ):
+            stamp = stamp_of(
+                channel.topic, deserialize_message(m.data, message_class(schema.name))
+            )
             if stamp is not None:
                 stamps.setdefault(channel.topic, []).append(stamp)
     every_step = [k * dt_ns for k in range(steps + 1)]
-    # The plant publishes each state once and the trajectory answers each tick once: duration/dt + 1.
+    # The plant publishes each state once and the trajectory answers each tick once:
+    # duration/dt + 1.
     for topic in (JOINT_STATES_TOPIC, CLOCK_TOPIC, PLANT_TRUTH_TOPIC, REFERENCE_TOPIC):
         assert sorted(stamps[topic]) == every_step, (topic, len(stamps[topic]))
     commands = stamps[EFFORT_COMMAND_TOPIC]
     assert len(set(commands)) == len(commands) and set(commands) >= set(every_step[:-1])
-    info = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    counts = {e['topic_metadata']['name']: e['message_count'] for e in info['topics_with_message_count']}
+    info = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information'
+    ]
+    counts = {
+        e['topic_metadata']['name']: e['message_count'] for e in info['topics_with_message_count']
+    }
     assert counts[JOINT_STATES_TOPIC] == steps + 1

@@ -1,10 +1,10 @@
 """The rosbag2 samples are found beside the checkout, and their absence is a failure."""
 
-import pytest
-
 import bag_helpers
+import pytest
 import rosbag2_samples
-from rosbag2_samples import SAMPLE_FILES, rosbag2_samples as find_samples
+from rosbag2_samples import SAMPLE_FILES
+from rosbag2_samples import rosbag2_samples as find_samples
 
 REPO = bag_helpers.REPO
 
@@ -23,7 +23,9 @@ def test_a_missing_sample_fails_rather_than_skips(tmp_path):
     assert not isinstance(info.value, pytest.skip.Exception)
 
 
-def test_a_module_importing_the_samples_fails_at_collection_when_they_are_missing(monkeypatch, tmp_path):
+def test_a_module_importing_the_samples_fails_at_collection_when_they_are_missing(
+    monkeypatch, tmp_path
+):
     monkeypatch.setattr(rosbag2_samples, 'SAMPLES_DIR', tmp_path)
     with pytest.raises(pytest.fail.Exception, match='rosbag2 samples missing'):
         from bag_helpers import SAMPLES  # noqa: F401

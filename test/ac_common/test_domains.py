@@ -19,8 +19,9 @@ def only(domains):
 
 
 def test_another_process_never_gets_a_claimed_domain():
-    holder = subprocess.Popen([sys.executable, '-c', HOLDER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                              text=True)
+    holder = subprocess.Popen(
+        [sys.executable, '-c', HOLDER], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     try:
         theirs = set(map(int, holder.stdout.readline().split()))
         assert len(theirs) == 3

@@ -13,8 +13,9 @@ def test_joint_names():
     assert JOINT_NAMES == ('main_boom_joint', 'aux_boom_joint')
 
 
-@pytest.mark.parametrize('names,expected', [([MAIN, AUX], [0, 1]), ([AUX, MAIN], [1, 0]),
-                                            ((AUX, MAIN), [1, 0])])
+@pytest.mark.parametrize(
+    'names,expected', [([MAIN, AUX], [0, 1]), ([AUX, MAIN], [1, 0]), ((AUX, MAIN), [1, 0])]
+)
 def test_joint_indices_by_name(names, expected):
     assert joint_indices(names) == expected
 
@@ -29,14 +30,17 @@ def test_custom_expected_names():
     assert joint_indices(['c', 'a', 'b'], expected=('a', 'b', 'c')) == [1, 2, 0]
 
 
-@pytest.mark.parametrize('names,needle', [
-    ([MAIN], AUX),  # missing
-    ([], MAIN),  # both missing
-    ([MAIN, AUX, 'slew_joint'], 'slew_joint'),  # unknown
-    ([MAIN, 'aux_boom'], 'aux_boom'),  # misspelt: unknown and missing
-    ([MAIN, AUX, MAIN], MAIN),  # duplicate
-    ([MAIN, MAIN], MAIN),  # duplicate hides a missing joint
-])
+@pytest.mark.parametrize(
+    'names,needle',
+    [
+        ([MAIN], AUX),  # missing
+        ([], MAIN),  # both missing
+        ([MAIN, AUX, 'slew_joint'], 'slew_joint'),  # unknown
+        ([MAIN, 'aux_boom'], 'aux_boom'),  # misspelt: unknown and missing
+        ([MAIN, AUX, MAIN], MAIN),  # duplicate
+        ([MAIN, MAIN], MAIN),  # duplicate hides a missing joint
+    ],
+)
 def test_joint_indices_rejects(names, needle):
     with pytest.raises(JointNameError) as info:
         joint_indices(names)

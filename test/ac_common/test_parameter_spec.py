@@ -1,5 +1,7 @@
-"""Tests of the parameter specs shared by nodes and offline tools (STYLE.md: validated once,
-the error names the parameter)."""
+"""Tests of the parameter specs shared by nodes and offline tools.
+
+STYLE.md: validated once, the error names the parameter.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +11,19 @@ from typing import Tuple
 
 import pytest
 
-from ac_common.parameter_spec import (field_mismatches, typed, ParameterSpec, ParameterValueError, ParamsFileError, check_value,
-                                      is_ros_parameter, node_parameters, resolve, spec_table,
-                                      unknown_names_message)
+from ac_common.parameter_spec import (
+    ParameterSpec,
+    ParameterValueError,
+    ParamsFileError,
+    check_value,
+    field_mismatches,
+    is_ros_parameter,
+    node_parameters,
+    resolve,
+    spec_table,
+    typed,
+    unknown_names_message,
+)
 
 FLOAT = ParameterSpec('kappa', 0.1, 'a gain', 0.0, 10.0)
 INT = ParameterSpec('queue_depth', 10, 'an integer', 1, 100)
@@ -22,16 +34,43 @@ BOOL = ParameterSpec('enabled', True, 'a switch')
 SPECS = [FLOAT, INT, TUPLE, STRING, FREE_STRING, BOOL]
 
 
-@pytest.mark.parametrize('spec,value', [
-    (FLOAT, math.nan), (FLOAT, math.inf), (FLOAT, -math.inf), (FLOAT, -0.1), (FLOAT, 10.5), (FLOAT, '0.1'),
-    (FLOAT, True), (FLOAT, None), (FLOAT, [0.1]),
-    (INT, 1.5), (INT, 10.0), (INT, True), (INT, 0), (INT, 101), (INT, '10'),
-    (TUPLE, (5.0,)), (TUPLE, (5.0, 5.0, 5.0)), (TUPLE, []), (TUPLE, 5.0), (TUPLE, '55'), (TUPLE, (5.0, math.nan)),
-    (TUPLE, (math.inf, 5.0)), (TUPLE, (5.0, 0.0)), (TUPLE, (5.0, 'x')), (TUPLE, (5.0, False)),
-    (STRING, 'sec53'), (STRING, 1), (STRING, None),
-    (FREE_STRING, 3.0),
-    (BOOL, 1), (BOOL, 'true'), (BOOL, 0.0),
-])
+@pytest.mark.parametrize(
+    'spec,value',
+    [
+        (FLOAT, math.nan),
+        (FLOAT, math.inf),
+        (FLOAT, -math.inf),
+        (FLOAT, -0.1),
+        (FLOAT, 10.5),
+        (FLOAT, '0.1'),
+        (FLOAT, True),
+        (FLOAT, None),
+        (FLOAT, [0.1]),
+        (INT, 1.5),
+        (INT, 10.0),
+        (INT, True),
+        (INT, 0),
+        (INT, 101),
+        (INT, '10'),
+        (TUPLE, (5.0,)),
+        (TUPLE, (5.0, 5.0, 5.0)),
+        (TUPLE, []),
+        (TUPLE, 5.0),
+        (TUPLE, '55'),
+        (TUPLE, (5.0, math.nan)),
+        (TUPLE, (math.inf, 5.0)),
+        (TUPLE, (5.0, 0.0)),
+        (TUPLE, (5.0, 'x')),
+        (TUPLE, (5.0, False)),
+        (STRING, 'sec53'),
+        (STRING, 1),
+        (STRING, None),
+        (FREE_STRING, 3.0),
+        (BOOL, 1),
+        (BOOL, 'true'),
+        (BOOL, 0.0),
+    ],
+)
 def test_check_value_rejects_and_names_the_parameter(spec, value):
     with pytest.raises(ParameterValueError) as info:
         check_value(spec, value)
@@ -39,13 +78,21 @@ def test_check_value_rejects_and_names_the_parameter(spec, value):
     assert isinstance(info.value, ValueError)
 
 
-@pytest.mark.parametrize('spec,value,expected', [
-    (FLOAT, 3, 3.0), (FLOAT, 0.0, 0.0), (FLOAT, 10.0, 10.0),
-    (INT, 1, 1), (INT, 100, 100),
-    (TUPLE, [1.0, 2], (1.0, 2.0)), (TUPLE, (1e6, 1e-9), (1e6, 1e-9)),
-    (STRING, 'paper_sec52', 'paper_sec52'), (FREE_STRING, 'anything', 'anything'),
-    (BOOL, False, False),
-])
+@pytest.mark.parametrize(
+    'spec,value,expected',
+    [
+        (FLOAT, 3, 3.0),
+        (FLOAT, 0.0, 0.0),
+        (FLOAT, 10.0, 10.0),
+        (INT, 1, 1),
+        (INT, 100, 100),
+        (TUPLE, [1.0, 2], (1.0, 2.0)),
+        (TUPLE, (1e6, 1e-9), (1e6, 1e-9)),
+        (STRING, 'paper_sec52', 'paper_sec52'),
+        (FREE_STRING, 'anything', 'anything'),
+        (BOOL, False, False),
+    ],
+)
 def test_check_value_accepts_and_normalises(spec, value, expected):
     got = check_value(spec, value)
     assert got == expected and type(got) is type(expected)
@@ -58,8 +105,14 @@ def test_tuple_error_says_which_element():
 
 def test_resolve_defaults_and_overrides():
     values = resolve(SPECS, {'kappa': 2, 'servo_gain': [1.0, 3.0]})
-    assert values == {'kappa': 2.0, 'queue_depth': 10, 'servo_gain': (1.0, 3.0), 'profile': 'nominal',
-                      'label': 'run', 'enabled': True}
+    assert values == {
+        'kappa': 2.0,
+        'queue_depth': 10,
+        'servo_gain': (1.0, 3.0),
+        'profile': 'nominal',
+        'label': 'run',
+        'enabled': True,
+    }
     assert resolve(SPECS, {}) == {s.name: s.default for s in SPECS}
 
 
@@ -75,7 +128,9 @@ def test_unknown_names_come_with_the_closest_known_one():
     assert str(info.value) == "unknown parameter 'kapa' (did you mean 'kappa'?)"
     # With no close match the known names are listed, so the user can pick.
     message = unknown_names_message(['zzz', 'servo_gian'], [s.name for s in SPECS])
-    assert message.startswith("unknown parameters 'zzz', 'servo_gian' (did you mean 'servo_gain'?); known: ")
+    assert message.startswith(
+        "unknown parameters 'zzz', 'servo_gian' (did you mean 'servo_gain'?); known: "
+    )
     assert all(s.name in message.split('known: ')[1] for s in SPECS)
 
 
@@ -85,11 +140,14 @@ def test_ros_parameters_are_not_a_nodes_own():
     assert not is_ros_parameter('kappa') and not is_ros_parameter('qos_overrides')
 
 
-@pytest.mark.parametrize('data, says', [
-    ({'ac_sim': 5}, "'ac_sim'"),
-    ({'/**': ['x']}, "'/**'"),
-    ({'ac_sim': {'ros__parameters': [1, 2]}}, 'ros__parameters'),
-])
+@pytest.mark.parametrize(
+    'data, says',
+    [
+        ({'ac_sim': 5}, "'ac_sim'"),
+        ({'/**': ['x']}, "'/**'"),
+        ({'ac_sim': {'ros__parameters': [1, 2]}}, 'ros__parameters'),
+    ],
+)
 def test_node_parameters_names_a_misshapen_section(data, says):
     with pytest.raises(ParamsFileError, match=says.replace('*', r'\*')):
         node_parameters(data, 'ac_sim')
@@ -126,9 +184,20 @@ def params_data():
 def test_node_parameters_reads_wildcard_and_node_sections(params_data):
     """A ROS 2 params YAML: '/**' applies to every node, 'name' and '/name' to that node."""
     assert node_parameters(params_data, 'ac_controller') == {
-        'use_sim_time': True, 'label': 'shared', 'kappa': 0.5, 'servo_gain': [2.0, 3.0]}
-    assert node_parameters(params_data, 'ac_sim') == {'use_sim_time': True, 'label': 'shared', 'dt': 0.002}
-    assert node_parameters(params_data, 'ac_trajectory') == {'use_sim_time': True, 'label': 'shared'}
+        'use_sim_time': True,
+        'label': 'shared',
+        'kappa': 0.5,
+        'servo_gain': [2.0, 3.0],
+    }
+    assert node_parameters(params_data, 'ac_sim') == {
+        'use_sim_time': True,
+        'label': 'shared',
+        'dt': 0.002,
+    }
+    assert node_parameters(params_data, 'ac_trajectory') == {
+        'use_sim_time': True,
+        'label': 'shared',
+    }
     assert node_parameters(params_data, 'other') == {'use_sim_time': True, 'label': 'shared'}
     assert node_parameters({}, 'ac_sim') == {}
 
@@ -137,7 +206,11 @@ def test_node_parameters_then_resolve(params_data):
     section = node_parameters(params_data, 'ac_controller')
     section.pop('use_sim_time')
     values = resolve(SPECS, section)
-    assert values['kappa'] == 0.5 and values['servo_gain'] == (2.0, 3.0) and values['label'] == 'shared'
+    assert (
+        values['kappa'] == 0.5
+        and values['servo_gain'] == (2.0, 3.0)
+        and values['label'] == 'shared'
+    )
 
 
 def test_spec_table_lists_every_parameter():
@@ -165,8 +238,12 @@ class _Bad:
 
 
 def test_typed_builds_the_frozen_struct_and_field_mismatches_finds_every_difference():
-    specs = [ParameterSpec('gain', 1.0, 'a gain'), ParameterSpec('steps', 3, 'a count'),
-             ParameterSpec('limits', (1.0, 2.0), 'two limits'), ParameterSpec('mode', 'a', 'a mode')]
+    specs = [
+        ParameterSpec('gain', 1.0, 'a gain'),
+        ParameterSpec('steps', 3, 'a count'),
+        ParameterSpec('limits', (1.0, 2.0), 'two limits'),
+        ParameterSpec('mode', 'a', 'a mode'),
+    ]
     assert field_mismatches(_Good, specs) == []
     problems = field_mismatches(_Bad, specs)
     assert len(problems) == 4

@@ -7,19 +7,42 @@ file sets nothing.
 
 import pytest
 
-from ac_common.params_file import command_line_problem, params_file_problem, params_files, rcl_message
+from ac_common.params_file import (
+    command_line_problem,
+    params_file_problem,
+    params_files,
+    rcl_message,
+)
 
 
 def test_the_params_files_of_a_command_line():
-    argv = ['node', 'x.yaml', '--ros-args', '--params-file', 'a.yaml', '-p', 'k:=1', '--',
-            '--params-file', 'not-ros.yaml', '--ros-args', '--params-file', 'b.yaml', '--params-file']
+    argv = [
+        'node',
+        'x.yaml',
+        '--ros-args',
+        '--params-file',
+        'a.yaml',
+        '-p',
+        'k:=1',
+        '--',
+        '--params-file',
+        'not-ros.yaml',
+        '--ros-args',
+        '--params-file',
+        'b.yaml',
+        '--params-file',
+    ]
     assert params_files(argv) == ['a.yaml', 'b.yaml', None]
-    assert 'not followed by a file name' in command_line_problem(['n', '--ros-args', '--params-file'])
+    assert 'not followed by a file name' in command_line_problem(
+        ['n', '--ros-args', '--params-file']
+    )
 
 
 GOOD = {
     'one node': 'ac_sim:\n  ros__parameters:\n    duration: 5.0\n',
-    'wildcard and a namespace': '/**:\n  ros__parameters:\n    dt: 0.001\nns:\n  ac_sim:\n    ros__parameters: {}\n',
+    'wildcard and a namespace': (
+        '/**:\n  ros__parameters:\n    dt: 0.001\nns:\n  ac_sim:\n    ros__parameters: {}\n'
+    ),
     'empty file': '',
     'a node without parameters': 'ac_sim: {}\n',
 }
@@ -29,7 +52,10 @@ BAD = {
     'a list': ('- 1\n- 2\n', 'the top level is a list'),
     'a scalar': ('5\n', 'the top level is the int 5'),
     'a value before ros__parameters': ('duration: 5.0\n', "entry 'duration'"),
-    'ros__parameters not a mapping': ('ac_sim:\n  ros__parameters: 5\n', 'ac_sim.ros__parameters is the int 5'),
+    'ros__parameters not a mapping': (
+        'ac_sim:\n  ros__parameters: 5\n',
+        'ac_sim.ros__parameters is the int 5',
+    ),
     'empty ros__parameters': ('ac_sim:\n  ros__parameters:\n', 'ac_sim.ros__parameters is empty'),
     'an empty node entry': ('ac_sim:\n', "entry 'ac_sim' is empty"),
 }
@@ -53,13 +79,21 @@ def test_what_rcl_refuses_is_one_line_naming_the_file(tmp_path, text, words):
 
 
 def test_a_missing_file_and_a_directory(tmp_path):
-    assert params_file_problem(str(tmp_path / 'nope.yaml')) == f'params file {tmp_path / "nope.yaml"}: no such file'
+    assert (
+        params_file_problem(str(tmp_path / 'nope.yaml'))
+        == f'params file {tmp_path / "nope.yaml"}: no such file'
+    )
     assert 'is a directory' in params_file_problem(str(tmp_path))
 
 
 def test_rcl_errors_lose_their_source_locations():
-    text = ("failed to initialize rcl: Couldn't parse params file: '--params-file m.yaml'. Error: Sequence "
-            "should be of same type. Value type 'string' do not belong at line_num 3, at "
-            "/project/src/parse.c:435, at /project/src/rcl/arguments.c:415")
-    assert rcl_message(text) == ("Couldn't parse params file: '--params-file m.yaml'. Error: Sequence should be "
-                                 "of same type. Value type 'string' do not belong at line_num 3")
+    text = (
+        "failed to initialize rcl: Couldn't parse params file: '--params-file m.yaml'. "
+        "Error: Sequence "
+        "should be of same type. Value type 'string' do not belong at line_num 3, at "
+        "/project/src/parse.c:435, at /project/src/rcl/arguments.c:415"
+    )
+    assert rcl_message(text) == (
+        "Couldn't parse params file: '--params-file m.yaml'. Error: Sequence should be "
+        "of same type. Value type 'string' do not belong at line_num 3"
+    )

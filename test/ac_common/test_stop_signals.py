@@ -5,7 +5,7 @@ import signal
 
 import pytest
 
-from ac_common.stop_signals import StopFlag, STOP, wait_for_acks
+from ac_common.stop_signals import STOP, StopFlag, wait_for_acks
 
 pytestmark = pytest.mark.ros
 
@@ -78,6 +78,7 @@ def test_a_further_signal_ends_the_wait(ros_context):
 
 def test_a_shut_down_context_ends_the_wait(ros_context):
     import rclpy
+
     rclpy.try_shutdown(context=ros_context)
     pub = Publisher([])
     assert not wait_for_acks([pub], timeout_sec=60.0, context=ros_context)

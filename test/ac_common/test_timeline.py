@@ -9,8 +9,16 @@ from __future__ import annotations
 
 import pytest
 
-from ac_common.timeline import (OFF_GRID, OFF_TIMELINE, PAST_END, STALE, PlantInfo, Timeline, format_gid,
-                                second_plant)
+from ac_common.timeline import (
+    OFF_GRID,
+    OFF_TIMELINE,
+    PAST_END,
+    STALE,
+    PlantInfo,
+    Timeline,
+    format_gid,
+    second_plant,
+)
 
 DT = 1_000_000
 LOCKSTEP = PlantInfo(dt_ns=DT, final_step=1000, mode='lockstep', command_timeout_ns=50 * DT)
@@ -31,16 +39,19 @@ def test_a_fresh_node_adopts_the_first_stamp_on_the_grid():
     assert t.admit(300 * DT, 'state').accepted
 
 
-@pytest.mark.parametrize('stamp, cause', [
-    (10 * DT, None),  # the pending stamp again (a re-send)
-    (11 * DT, None),  # its successor
-    (12 * DT, OFF_TIMELINE),
-    (510 * DT, OFF_TIMELINE),  # a stray +0.5 s
-    (9 * DT, STALE),
-    (10 * DT + 1, OFF_GRID),
-    (-DT, OFF_GRID),
-    (1001 * DT, PAST_END),  # after t_N = 1000·dt
-])
+@pytest.mark.parametrize(
+    'stamp, cause',
+    [
+        (10 * DT, None),  # the pending stamp again (a re-send)
+        (11 * DT, None),  # its successor
+        (12 * DT, OFF_TIMELINE),
+        (510 * DT, OFF_TIMELINE),  # a stray +0.5 s
+        (9 * DT, STALE),
+        (10 * DT + 1, OFF_GRID),
+        (-DT, OFF_GRID),
+        (1001 * DT, PAST_END),  # after t_N = 1000·dt
+    ],
+)
 def test_lockstep_accepts_the_pending_stamp_and_its_successor_only(stamp, cause):
     verdict = timeline(anchor=10 * DT).admit(stamp, 'state')
     assert verdict.accepted == (cause is None)
@@ -121,18 +132,32 @@ def test_format_gid_is_dotted_hex():
 
 
 def test_one_publisher_per_plant_topic_is_one_plant():
-    assert second_plant({'/clock': [('/', 'ac_sim', GID_A)], '/joint_states': [('/', 'ac_sim', GID_A)],
-                         '/ac/plant_info': []}) is None
+    assert (
+        second_plant(
+            {
+                '/clock': [('/', 'ac_sim', GID_A)],
+                '/joint_states': [('/', 'ac_sim', GID_A)],
+                '/ac/plant_info': [],
+            }
+        )
+        is None
+    )
 
 
 def test_two_plants_of_one_name_are_told_apart_by_gid():
-    why = second_plant({'/clock': [('/', 'ac_sim', GID_A), ('/', 'ac_sim', GID_B)],
-                        '/joint_states': [('/', 'ac_sim', GID_A)]})
+    why = second_plant(
+        {
+            '/clock': [('/', 'ac_sim', GID_A), ('/', 'ac_sim', GID_B)],
+            '/joint_states': [('/', 'ac_sim', GID_A)],
+        }
+    )
     assert why is not None and '2 publishers on /clock' in why and '/joint_states' not in why
     assert why.count('/ac_sim') == 2
     assert format_gid(GID_A) in why and format_gid(GID_B) in why
 
 
 def test_an_endpoint_of_a_node_not_yet_known_still_counts():
-    why = second_plant({'/joint_states': [('/', 'ac_sim', GID_A), ('/', '_NODE_NAME_UNKNOWN_', GID_B)]})
+    why = second_plant(
+        {'/joint_states': [('/', 'ac_sim', GID_A), ('/', '_NODE_NAME_UNKNOWN_', GID_B)]}
+    )
     assert why is not None and 'not yet known' in why and format_gid(GID_B) in why

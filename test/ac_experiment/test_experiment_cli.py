@@ -2,9 +2,12 @@
 
 import json
 
+import pytest
+
 from ac_experiment.experiment_cli import main
 
 
+@pytest.mark.ros  # the runs start the nodes as processes
 def test_runner_writes_bags_metrics_report_and_figures(tmp_path, capsys):
     assert main(['run', 'fig7_8', '--duration', '2', '--out', str(tmp_path), '--jobs', '2']) == 0
     out_dir = tmp_path / 'fig7_8'
@@ -30,11 +33,14 @@ def test_runner_writes_bags_metrics_report_and_figures(tmp_path, capsys):
     from ac_experiment.experiment_cli import experiment_outputs
     from ac_experiment.experiments import load_experiment
     from ac_experiment.outputs import prepare
+
     written = sorted(p for p in out_dir.rglob('*') if p.is_file())
     (out_dir / 'notes.txt').write_text('mine')
     outputs = experiment_outputs(load_experiment('fig7_8'), out_dir)
     assert sorted(outputs.files) == written
-    assert main(['run', 'fig7_8', '--duration', '2', '--out', str(tmp_path)]) == 2  # not without --overwrite
+    assert (
+        main(['run', 'fig7_8', '--duration', '2', '--out', str(tmp_path)]) == 2
+    )  # not without --overwrite
     prepare(outputs, True, '')
     assert [p.name for p in out_dir.iterdir()] == ['notes.txt']
 

@@ -45,7 +45,7 @@ def fig7_8(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def runs(fig7_8):
-    """run name → (Run, metrics entry of metrics.json)."""
+    """Run name → (Run, metrics entry of metrics.json)."""
     doc = json.loads((fig7_8 / 'metrics.json').read_text())
     by_id = {m['run_id']: m for m in doc['runs'] if m is not None}
     experiment = load_experiment('fig7_8')

@@ -6,38 +6,47 @@ import threading
 
 import numpy as np
 import pytest
-
-from ac_controller.adcbc import AdcbcLaw
-from ac_experiment.graph import GraphSpec, run_graph
-from ac_loop.closed_loop import Scenario, run_closed_loop
-
 import rclpy
-
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
 from ac_common.ros import LOOP_QOS
 from ac_common.stamps import stamp_to_ns
+from ac_controller.adcbc import AdcbcLaw
+from ac_experiment.graph import GraphSpec, run_graph
+from ac_loop.closed_loop import Scenario, run_closed_loop
 
 pytestmark = pytest.mark.ros
 
 
-@pytest.mark.parametrize('order', [
-    ('ac_trajectory', 'ac_controller', 'ac_sim'),
-    ('ac_sim', 'ac_controller', 'ac_trajectory'),
-], ids=['plant-last', 'plant-first'])
+@pytest.mark.parametrize(
+    'order',
+    [
+        ('ac_trajectory', 'ac_controller', 'ac_sim'),
+        ('ac_sim', 'ac_controller', 'ac_trajectory'),
+    ],
+    ids=['plant-last', 'plant-first'],
+)
 def test_three_processes_run_the_scenario(ros_context, executor, spin, tmp_path, order):
     duration = 1.0
     node = rclpy.create_node('process_observer', context=ros_context)
     states, commands = {}, {}
-    node.create_subscription(JointState, JOINT_STATES_TOPIC,
-                             lambda m: states.__setitem__(stamp_to_ns(m.header.stamp), tuple(m.position)),
-                             LOOP_QOS)
-    node.create_subscription(JointState, EFFORT_COMMAND_TOPIC,
-                             lambda m: commands.__setitem__(stamp_to_ns(m.header.stamp), tuple(m.effort)),
-                             LOOP_QOS)
+    node.create_subscription(
+        JointState,
+        JOINT_STATES_TOPIC,
+        lambda m: states.__setitem__(stamp_to_ns(m.header.stamp), tuple(m.position)),
+        LOOP_QOS,
+    )
+    node.create_subscription(
+        JointState,
+        EFFORT_COMMAND_TOPIC,
+        lambda m: commands.__setitem__(stamp_to_ns(m.header.stamp), tuple(m.effort)),
+        LOOP_QOS,
+    )
     executor.add_node(node)
-    spec = GraphSpec(overrides={'ac_sim': {'duration': duration}}, log_dir=tmp_path / 'log', timeout_sec=120)
+    spec = GraphSpec(
+        overrides={'ac_sim': {'duration': duration}}, log_dir=tmp_path / 'log', timeout_sec=120
+    )
     result = {}
     runner = threading.Thread(target=lambda: result.update(graph=run_graph(spec, nodes=order)))
     runner.start()
@@ -48,8 +57,9 @@ def test_three_processes_run_the_scenario(ros_context, executor, spin, tmp_path,
     graph = result['graph']
     assert graph.ok, graph.describe_failure()
     # The observer may match after the loop started: transient-local history covers it.
-    assert spin(executor, lambda: len(states) == 1001 and len(commands) == 1001, timeout_sec=10.0), \
-        (len(states), len(commands))
+    assert spin(
+        executor, lambda: len(states) == 1001 and len(commands) == 1001, timeout_sec=10.0
+    ), (len(states), len(commands))
     offline = run_closed_loop(Scenario(duration=duration), AdcbcLaw())
     position = np.array([states[s] for s in sorted(states)])
     assert sorted(states) == list(offline.stamp_ns)

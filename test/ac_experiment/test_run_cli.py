@@ -16,10 +16,15 @@ import numpy as np
 import pytest
 
 from ac_analysis.run_data import load_run
-from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC, STACK_TOPICS
+from ac_common.interface import (
+    EFFORT_COMMAND_TOPIC,
+    JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
+    STACK_TOPICS,
+)
 from ac_experiment.run_cli import main as ac_run
 
-pytestmark = pytest.mark.ros   # ac_run starts the nodes
+pytestmark = pytest.mark.ros  # ac_run starts the nodes
 
 DURATION = 1.0
 STATES = int(DURATION * 1000) + 1
@@ -34,8 +39,12 @@ def recorded(tmp_path_factory):
 
 def test_bag_is_complete_and_analysed(recorded):
     metrics = json.loads((recorded / 'metrics.json').read_text())['bags'][0]
-    assert metrics['counts'] == {'joint_states': STATES, 'reference': STATES, 'effort_command': STATES,
-                                 'controller_state': STATES}
+    assert metrics['counts'] == {
+        'joint_states': STATES,
+        'reference': STATES,
+        'effort_command': STATES,
+        'controller_state': STATES,
+    }
     assert all(v in (0, None) for v in metrics['missing'].values())
     assert metrics['regression']['identical'] and metrics['regression']['steps_compared'] == STATES
     assert all(j['max_bound_ratio'] < 1.0 for j in metrics['joints'])
@@ -45,10 +54,10 @@ def test_bag_is_complete_and_analysed(recorded):
 
 
 def test_independent_readers_accept_the_bag(recorded):
-    """rosbags and mcap (with CRCs) read every message; every stamp of the run is there.
+    """`rosbags` and `mcap` (with CRCs) read every message; every stamp of the run is there.
 
-    A state the plant sent again (a peer matched while the loop waited) is recorded twice;
-    the copy must be identical.
+    Each stamp is there exactly once: a state the plant sent again (a peer matched while the
+    loop waited) is a byte-identical copy, which the recorder drops.
     """
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
@@ -64,23 +73,30 @@ def test_independent_readers_accept_the_bag(recorded):
             if time is None:
                 continue
             key = time.sec * 1_000_000_000 + time.nanosec
-            first = stamps.setdefault(connection.topic, {}).setdefault(key, raw)
-            if connection.topic != '/diagnostics':
-                assert first == raw, f'{connection.topic} at {key} ns recorded twice, differently'
+            stamps.setdefault(connection.topic, []).append(key)
     assert set(STACK_TOPICS) <= set(stamps)
-    run = set(range(0, STATES * 1_000_000, 1_000_000))
-    for topic in (JOINT_STATES_TOPIC, REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, '/ac/plant_truth', '/clock',
-                  '/ac/controller_state'):
-        assert set(stamps[topic]) == run, topic
+    run = list(range(0, STATES * 1_000_000, 1_000_000))
+    for topic in (
+        JOINT_STATES_TOPIC,
+        REFERENCE_TOPIC,
+        EFFORT_COMMAND_TOPIC,
+        '/ac/plant_truth',
+        '/clock',
+        '/ac/controller_state',
+    ):
+        assert sorted(stamps[topic]) == run, (topic, len(stamps[topic]))
 
     mcap_file = next(recorded.glob('*.mcap'))
     with open(mcap_file, 'rb') as f:
         assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == total
 
 
-def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(recorded, ros_context, executor, spin):
+def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(
+    recorded, ros_context, executor, spin
+):
     import rclpy
     from sensor_msgs.msg import JointState
+
     from ac_common.ros import LOOP_QOS
     from ac_common.stamps import stamp_to_ns
     from ac_controller.controller_node import ControllerNode
@@ -88,14 +104,31 @@ def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(recorded
     controller = ControllerNode(context=ros_context)
     sink = rclpy.create_node('replay_sink', context=ros_context)
     commands = {}
-    sink.create_subscription(JointState, EFFORT_COMMAND_TOPIC,
-                             lambda m: commands.__setitem__(stamp_to_ns(m.header.stamp),
-                                                            dict(zip(m.name, m.effort))), LOOP_QOS)
+    sink.create_subscription(
+        JointState,
+        EFFORT_COMMAND_TOPIC,
+        lambda m: commands.__setitem__(stamp_to_ns(m.header.stamp), dict(zip(m.name, m.effort))),
+        LOOP_QOS,
+    )
     executor.add_node(controller)
     executor.add_node(sink)
-    replay = subprocess.Popen([sys.executable, '-m', 'ac_bag.replay_node', str(recorded), '--rate', '4',
-                               '--topics', JOINT_STATES_TOPIC, REFERENCE_TOPIC, '--wait-for-subscribers'],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    replay = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'ac_bag.replay_node',
+            str(recorded),
+            '--rate',
+            '4',
+            '--topics',
+            JOINT_STATES_TOPIC,
+            REFERENCE_TOPIC,
+            '--wait-for-subscribers',
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         assert spin(executor, lambda: len(commands) == STATES, timeout_sec=60.0), len(commands)
     finally:
@@ -105,29 +138,44 @@ def test_replayed_states_into_a_fresh_controller_reproduce_the_commands(recorded
         out = replay.communicate(timeout=30)[0]
     assert replay.returncode == 0, out
     recorded_run = load_run(recorded)
-    replayed = np.array([[commands[s]['main_boom_joint'], commands[s]['aux_boom_joint']]
-                         for s in recorded_run.effort_command.stamp_ns])
+    replayed = np.array(
+        [
+            [commands[s]['main_boom_joint'], commands[s]['aux_boom_joint']]
+            for s in recorded_run.effort_command.stamp_ns
+        ]
+    )
     assert np.array_equal(replayed, recorded_run.effort_command.columns['effort'])
 
 
 def test_regression_check_catches_a_changed_gain(recorded, tmp_path):
     """The recorded bag against the unchanged controller: 0; against κ = 0.2: not 0."""
     from ac_analysis.analyze import analyze
+
     changed = tmp_path / 'changed.yaml'
     changed.write_text('ac_controller:\n  ros__parameters:\n    kappa: 0.2\n')
     same = analyze([recorded], ['same'], None, regression=True, plot=None)['bags'][0]['regression']
-    other = analyze([recorded], ['kappa'], changed, regression=True, plot=None)['bags'][0]['regression']
+    other = analyze([recorded], ['kappa'], changed, regression=True, plot=None)['bags'][0][
+        'regression'
+    ]
     assert same['identical'] and max(same['max_abs_diff_Nm']) == 0.0
     assert not other['identical'] and max(other['max_abs_diff_Nm']) > 1.0
 
 
-def test_the_bag_ac_run_wrote_is_all_its_own_and_is_kept_on_a_refused_rerun(recorded, tmp_path, capsys):
-    """--overwrite may remove every file of a real run (nothing there is foreign), and a rerun
-    that is refused (no --overwrite, or --overwrite with a NaN parameter) leaves it as it was."""
+def test_the_bag_ac_run_wrote_is_all_its_own_and_is_kept_on_a_refused_rerun(
+    recorded, tmp_path, capsys
+):
+    """--overwrite may remove every file of a real run (nothing there is foreign).
+
+    A rerun that is refused (no --overwrite, or --overwrite with a NaN parameter) leaves it
+    as it was.
+    """
     from ac_experiment.run_cli import run_outputs
+
     before = {p.name: p.read_bytes() for p in recorded.iterdir()}
     assert {'metadata.yaml', 'short_0.mcap', 'metrics.json', 'plot.png'} <= set(before)
-    outputs = run_outputs(recorded.parent, recorded.name)  # raises if anything there is not its own
+    outputs = run_outputs(
+        recorded.parent, recorded.name
+    )  # raises if anything there is not its own
     assert sorted(p.name for p in outputs.files) == sorted(before)
     bad = tmp_path / 'nan.yaml'
     bad.write_text('ac_controller:\n  ros__parameters:\n    kappa: .nan\n')

@@ -4,7 +4,12 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
-from ac_common.interface import DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_NAMES, JOINT_STATES_TOPIC
+from ac_common.interface import (
+    DIAGNOSTICS_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    JOINT_NAMES,
+    JOINT_STATES_TOPIC,
+)
 from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS
 from ac_common.stamps import ns_to_stamp, stamp_to_ns
 from ac_sim.sim_node import DIAGNOSTICS_STATUS
@@ -19,7 +24,9 @@ class FakeController:
         self.diagnostics = []
         self.answer = None  # callable(state msg) -> effort, or None: answer nothing
         self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state, LOOP_QOS)
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS)
+        self.node.create_subscription(
+            DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, DIAGNOSTICS_QOS
+        )
         self.pub = self.node.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
 
     def _on_state(self, msg):
@@ -28,8 +35,11 @@ class FakeController:
             self.send(stamp_to_ns(msg.header.stamp), JOINT_NAMES, self.answer(msg))
 
     def _on_diagnostics(self, msg):
-        self.diagnostics.extend((s, {kv.key: kv.value for kv in s.values}) for s in msg.status
-                                if s.name == DIAGNOSTICS_STATUS)
+        self.diagnostics.extend(
+            (s, {kv.key: kv.value for kv in s.values})
+            for s in msg.status
+            if s.name == DIAGNOSTICS_STATUS
+        )
 
     def send(self, stamp_ns, names, effort):
         msg = JointState()

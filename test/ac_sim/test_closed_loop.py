@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
+from ac_common.crane_model import CraneParameters, CraneState, make_profile, rk4_step
+from ac_common.stamps import step_count
 from ac_controller.adcbc import AdcbcLaw, ControllerGains
 from ac_controller.performance_bound import PerformanceBound
 from ac_loop.closed_loop import ClosedLoopResult, Scenario, paper_initial_state, run_closed_loop
-from ac_common.stamps import step_count
-from ac_common.crane_model import CraneParameters, CraneState, make_profile, rk4_step
 from ac_trajectory.cycloid import CycloidTrajectory
 
 SEC5_BOUND_DEG = ((10.0, 8.0), (2.0, 1.0))  # ϑ0, ϑ∞ (Sec. 5)
@@ -39,23 +39,34 @@ def test_scenario_defaults_are_sec52():
     sc.validate()
 
 
-@pytest.mark.parametrize('duration,dt_ns,expected', [(60.0, 1_000_000, 60_000), (1.0, 3_000_000, 333),
-                                                     (0.0104, 1_000_000, 10), (0.0106, 1_000_000, 11), (2.5, 500_000, 5000)])
+@pytest.mark.parametrize(
+    'duration,dt_ns,expected',
+    [
+        (60.0, 1_000_000, 60_000),
+        (1.0, 3_000_000, 333),
+        (0.0104, 1_000_000, 10),
+        (0.0106, 1_000_000, 11),
+        (2.5, 500_000, 5000),
+    ],
+)
 def test_step_count(duration, dt_ns, expected):
     assert step_count(duration, dt_ns) == expected
 
 
-@pytest.mark.parametrize('kwargs,needle', [
-    ({'dt_ns': 0}, 'dt'),
-    ({'dt_ns': -5}, 'dt'),
-    ({'duration': 0.0}, 'duration'),
-    ({'duration': math.nan}, 'duration'),
-    ({'initial_state': CraneState(math.nan, 0.0, 0.0, 0.0)}, 'initial state'),
-    ({'initial_state': CraneState(0.0, 0.0, math.inf, 0.0)}, 'initial state'),
-    ({'uncertainty_profile': 'paper_sec99'}, 'paper_sec99'),
-    ({'plant': CraneParameters(main_boom_length=-1.0)}, 'main_boom_length'),
-    ({'trajectory': CycloidTrajectory(duration=0.0)}, 'duration'),
-])
+@pytest.mark.parametrize(
+    'kwargs,needle',
+    [
+        ({'dt_ns': 0}, 'dt'),
+        ({'dt_ns': -5}, 'dt'),
+        ({'duration': 0.0}, 'duration'),
+        ({'duration': math.nan}, 'duration'),
+        ({'initial_state': CraneState(math.nan, 0.0, 0.0, 0.0)}, 'initial state'),
+        ({'initial_state': CraneState(0.0, 0.0, math.inf, 0.0)}, 'initial state'),
+        ({'uncertainty_profile': 'paper_sec99'}, 'paper_sec99'),
+        ({'plant': CraneParameters(main_boom_length=-1.0)}, 'main_boom_length'),
+        ({'trajectory': CycloidTrajectory(duration=0.0)}, 'duration'),
+    ],
+)
 def test_scenario_validate_rejects(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
         Scenario(**kwargs).validate()
@@ -93,19 +104,23 @@ def test_run_replays_the_fixed_discretisation(short_run):
         nxt = rk4_step(profile, k * 1e-3, 1e-3, state, *r.effort[k])
         assert (nxt.q1, nxt.q2, nxt.dq1, nxt.dq2) == (*r.position[k + 1], *r.velocity[k + 1])
         t = k * 1e-3
-        out = law(t, tuple(r.position[k]), tuple(r.velocity[k]), trajectory.sample(t), tuple(r.alpha[k]))
+        out = law(
+            t, tuple(r.position[k]), tuple(r.velocity[k]), trajectory.sample(t), tuple(r.alpha[k])
+        )
         assert out.effort == tuple(r.effort[k])
 
 
 def test_reference_and_bound_arrays(short_run):
-    """reference = P(t_k) (Eqs. 4–6), bound = ϑ(t_k) (Eq. 8 with the Sec. 5 values, λ = 0.1/s)."""
+    """`reference` = P(t_k) (Eqs. 4–6), bound = ϑ(t_k) (Eq. 8, Sec. 5 values, λ = 0.1/s)."""
     r = short_run
     trajectory = CycloidTrajectory()
     t = r.time
     for k in (0, 1000, 2000):
         assert tuple(r.reference[k]) == trajectory.sample(float(t[k])).position
     (v10, v20), (v1f, v2f) = np.radians(SEC5_BOUND_DEG[0]), np.radians(SEC5_BOUND_DEG[1])
-    expected = np.column_stack([(v10 - v1f) * np.exp(-0.1 * t) + v1f, (v20 - v2f) * np.exp(-0.1 * t) + v2f])
+    expected = np.column_stack(
+        [(v10 - v1f) * np.exp(-0.1 * t) + v1f, (v20 - v2f) * np.exp(-0.1 * t) + v2f]
+    )
     np.testing.assert_allclose(r.bound, expected, rtol=1e-13)
 
 
@@ -120,7 +135,9 @@ def test_alpha_is_euler_of_eq34_and_positive(short_run):
 
 def test_max_bound_ratio(short_run):
     r = short_run
-    np.testing.assert_allclose(r.max_bound_ratio(), np.max(np.abs(r.error) / r.bound, axis=0), rtol=0)
+    np.testing.assert_allclose(
+        r.max_bound_ratio(), np.max(np.abs(r.error) / r.bound, axis=0), rtol=0
+    )
     # Sec. 5.2 start: e(0) = (5°, 3°) against ϑ(0) = (10°, 8°)
     np.testing.assert_allclose(np.abs(r.error[0]) / r.bound[0], [0.5, 3 / 8], rtol=1e-12)
 
@@ -131,12 +148,17 @@ def test_steps_argument_shortens_run():
 
 
 def test_nominal_plant_on_trajectory_stays_on_it():
-    """Nominal plant, q(0) = P(0), q̇(0) = Ṗ(0): x = ẋ = 0 and τ1 is exact (Eqs. 18, 21), so the
-    error stays ≪ ϑ — only the zero-order hold of u over each 1 ms step perturbs it."""
+    """Nominal plant, q(0) = P(0), q̇(0) = Ṗ(0): x = ẋ = 0 and τ1 is exact (Eqs. 18, 21).
+
+    So the error stays ≪ ϑ — only the zero-order hold of u over each 1 ms step perturbs it.
+    """
     trajectory = CycloidTrajectory()
     ref = trajectory.sample(0.0)
-    scenario = Scenario(duration=5.0, uncertainty_profile='nominal',
-                        initial_state=CraneState(*ref.position, *ref.velocity))
+    scenario = Scenario(
+        duration=5.0,
+        uncertainty_profile='nominal',
+        initial_state=CraneState(*ref.position, *ref.velocity),
+    )
     r = run_closed_loop(scenario, AdcbcLaw())
     assert np.max(np.abs(r.error)) < 1e-6
     assert np.max(r.max_bound_ratio()) < 1e-4
@@ -157,14 +179,20 @@ def sec52_run() -> ClosedLoopResult:
 
 @pytest.mark.slow
 def test_sec52_error_stays_inside_bound(sec52_run):
-    """Sec. 5.2 (initial deviation, time-varying uncertainty): ADCBC keeps −ϑi < ei < ϑi (Eq. 9)
-    for the whole 60 s (Fig. 7), with finite effort and α̃ > 0 throughout (Eq. 34)."""
+    """Sec. 5.2 (initial deviation, time-varying uncertainty): ADCBC keeps −ϑi < ei < ϑi (Eq. 9).
+
+    For the whole 60 s (Fig. 7), with finite effort and α̃ > 0 throughout (Eq. 34).
+    """
     r = sec52_run
     assert r.stamp_ns[-1] == 60_000_000_000
     bound = PerformanceBound()
     t = r.time
-    theta = np.column_stack([(bound.initial[i] - bound.final[i]) * np.exp(-bound.decay_rate[i] * t) + bound.final[i]
-                             for i in range(2)])
+    theta = np.column_stack(
+        [
+            (bound.initial[i] - bound.final[i]) * np.exp(-bound.decay_rate[i] * t) + bound.final[i]
+            for i in range(2)
+        ]
+    )
     assert np.all(np.abs(r.error) < theta)
     assert np.all(r.max_bound_ratio() < 1.0)
     assert np.all(np.isfinite(r.effort)) and np.all(r.alpha > 0.0)
@@ -183,8 +211,11 @@ def test_sec52_run_is_deterministic(sec52_run):
 @pytest.mark.slow
 @pytest.mark.parametrize('kappa', [0.05, 0.1, 0.5, 1.0])
 def test_fig9_bound_holds_for_every_kappa(kappa):
-    """Fig. 9 / Remark 11: κ only tunes the effort; the DDCP (Eq. 9) holds for each κ of the
-    paper on the Sec. 5.2 plant, for the whole 60 s, with α̃ > 0 (Eq. 34)."""
+    """Fig. 9 / Remark 11: κ only tunes the effort.
+
+    The DDCP (Eq. 9) holds for each κ of the paper on the Sec. 5.2 plant, for the whole 60 s,
+    with α̃ > 0 (Eq. 34).
+    """
     r = run_closed_loop(Scenario(), AdcbcLaw(gains=ControllerGains(kappa=kappa)))
     assert r.stamp_ns[-1] == 60_000_000_000
     assert np.all(r.max_bound_ratio() < 1.0), (kappa, r.max_bound_ratio().max(axis=0))

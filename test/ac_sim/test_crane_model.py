@@ -13,11 +13,25 @@ import math
 import numpy as np
 import pytest
 
-from ac_common.crane_model import (CraneParameters, CranePlant, CraneState, NOMINAL_PARAMETERS,
-                                   UNCERTAINTY_PROFILES, acceleration, bias_forces,
-                                   coriolis_matrix, gravity_vector, kinetic_energy, make_profile,
-                                   mass_matrix, nominal_profile, paper_sec52_profile,
-                                   potential_energy, rk4_step, solve2)
+from ac_common.crane_model import (
+    NOMINAL_PARAMETERS,
+    UNCERTAINTY_PROFILES,
+    CraneParameters,
+    CranePlant,
+    CraneState,
+    acceleration,
+    bias_forces,
+    coriolis_matrix,
+    gravity_vector,
+    kinetic_energy,
+    make_profile,
+    mass_matrix,
+    nominal_profile,
+    paper_sec52_profile,
+    potential_energy,
+    rk4_step,
+    solve2,
+)
 from ac_common.stamps import stamp_seconds
 
 # Parameter sets the structural checks run over: Table 1, the Sec. 5.2 true plant at
@@ -28,8 +42,14 @@ PARAMETER_SETS = {
     'table1': NOMINAL_PARAMETERS,
     'sec52_t1': paper_sec52_profile()(1.0),
     'sec52_t37': paper_sec52_profile()(37.0),
-    'arbitrary': CraneParameters(container_mass=3.7, main_boom_mass=11.0, aux_boom_mass=2.3,
-                                 main_boom_length=2.9, aux_boom_length=1.3, gravity=4.2),
+    'arbitrary': CraneParameters(
+        container_mass=3.7,
+        main_boom_mass=11.0,
+        aux_boom_mass=2.3,
+        main_boom_length=2.9,
+        aux_boom_length=1.3,
+        gravity=4.2,
+    ),
 }
 
 
@@ -52,21 +72,37 @@ def as_array(m) -> np.ndarray:
 
 # --- independent transcriptions of EQUATIONS.md §1 ---------------------------------------
 
+
 def spec_mass_matrix(p: CraneParameters, q2: float) -> np.ndarray:
     """M of Appendix A, written again from EQUATIONS.md §1."""
-    m, m1, m2, L, l = (p.container_mass, p.main_boom_mass, p.aux_boom_mass,
-                       p.main_boom_length, p.aux_boom_length)
+    m, m1, m2, L, l = (
+        p.container_mass,
+        p.main_boom_mass,
+        p.aux_boom_mass,
+        p.main_boom_length,
+        p.aux_boom_length,
+    )
     c2 = math.cos(q2)
-    m11 = m * ((l - L) ** 2 + 2 * L * (L - l * c2)) + L ** 2 * m1 / 3 + m2 * (2 * l ** 2 + 6 * L * (L - l * c2)) / 6
+    m11 = (
+        m * ((l - L) ** 2 + 2 * L * (L - l * c2))
+        + L**2 * m1 / 3
+        + m2 * (2 * l**2 + 6 * L * (L - l * c2)) / 6
+    )
     m12 = l * (2 * l * (3 * m + m2) - 3 * L * c2 * (2 * m + m2)) / 6
-    m22 = l ** 2 * (3 * m + m2) / 3
+    m22 = l**2 * (3 * m + m2) / 3
     return np.array([[m11, m12], [m12, m22]])
 
 
 def spec_gravity(p: CraneParameters, q1: float, q2: float) -> np.ndarray:
     """G of Appendix A in the paper's form with s1 s2 − c1 c2."""
-    m, m1, m2, L, l, g = (p.container_mass, p.main_boom_mass, p.aux_boom_mass,
-                          p.main_boom_length, p.aux_boom_length, p.gravity)
+    m, m1, m2, L, l, g = (
+        p.container_mass,
+        p.main_boom_mass,
+        p.aux_boom_mass,
+        p.main_boom_length,
+        p.aux_boom_length,
+        p.gravity,
+    )
     s1, c1, s2, c2 = math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
     g2 = 0.5 * g * l * (2 * m + m2) * (s1 * s2 - c1 * c2)
     return np.array([g * L * c1 * (m + m1 / 2 + m2) + g2, g2])
@@ -74,19 +110,30 @@ def spec_gravity(p: CraneParameters, q1: float, q2: float) -> np.ndarray:
 
 def spec_potential(p: CraneParameters, q1: float, q2: float) -> float:
     """V = g L s1 (m + m1/2 + m2) − ½ g l (2m + m2) sin(q1 + q2)  (EQUATIONS.md §1)."""
-    m, m1, m2, L, l, g = (p.container_mass, p.main_boom_mass, p.aux_boom_mass,
-                          p.main_boom_length, p.aux_boom_length, p.gravity)
-    return g * L * math.sin(q1) * (m + m1 / 2 + m2) - 0.5 * g * l * (2 * m + m2) * math.sin(q1 + q2)
+    m, m1, m2, L, l, g = (
+        p.container_mass,
+        p.main_boom_mass,
+        p.aux_boom_mass,
+        p.main_boom_length,
+        p.aux_boom_length,
+        p.gravity,
+    )
+    return g * L * math.sin(q1) * (m + m1 / 2 + m2) - 0.5 * g * l * (2 * m + m2) * math.sin(
+        q1 + q2
+    )
 
 
 def appendix_b_closed_form(p: CraneParameters, q2: float) -> float:
-    """Appendix B's 'determinant of M', transcribed from the paper (adcbc-paper.txt, Appendix B)."""
+    """Appendix B's 'determinant of M', transcribed from the paper (adcbc-paper.txt)."""
     m, m2, L, l = p.container_mass, p.aux_boom_mass, p.main_boom_length, p.aux_boom_length
     s2 = math.sin(q2)
-    return ((4 * L ** 2 * m2 * l ** 2 * m + L ** 2 * m2 ** 2 * l ** 2) / 12
-            + (12 * L ** 2 * l ** 2 * m ** 2 + 12 * L ** 2 * m2 * l ** 2 * m + 3 * L ** 2 * m2 ** 2 * l ** 2)
-            * s2 ** 2 / 12
-            + (24 * l ** 2 * m ** 2 + 8 * m2 * l ** 2 * m) * L * (L - l) / 12)
+    return (
+        (4 * L**2 * m2 * l**2 * m + L**2 * m2**2 * l**2) / 12
+        + (12 * L**2 * l**2 * m**2 + 12 * L**2 * m2 * l**2 * m + 3 * L**2 * m2**2 * l**2)
+        * s2**2
+        / 12
+        + (24 * l**2 * m**2 + 8 * m2 * l**2 * m) * L * (L - l) / 12
+    )
 
 
 def dmass_dq2(p: CraneParameters, q2: float, h: float = 1e-5) -> np.ndarray:
@@ -109,26 +156,45 @@ def christoffel_vector(p: CraneParameters, q2: float, dq: np.ndarray) -> np.ndar
 def scale_of(p: CraneParameters) -> tuple:
     """Typical force and inertia magnitudes, so tolerances are relative."""
     inertia = float(np.max(np.abs(spec_mass_matrix(p, 0.3))))
-    weight = p.gravity * p.main_boom_length * (p.container_mass + p.main_boom_mass + p.aux_boom_mass)
+    weight = (
+        p.gravity * p.main_boom_length * (p.container_mass + p.main_boom_mass + p.aux_boom_mass)
+    )
     return inertia, weight
 
 
 # --- Appendix A as written --------------------------------------------------------------
 
+
 @pytest.mark.parametrize('seed', [1, 2])
 def test_matrices_match_appendix_a(params, seed):
     """M, C, G of Appendix A (Eq. 1) at random states, against a fresh transcription."""
     inertia, weight = scale_of(params)
-    k = params.aux_boom_length * params.main_boom_length * (2 * params.container_mass + params.aux_boom_mass)
+    k = (
+        params.aux_boom_length
+        * params.main_boom_length
+        * (2 * params.container_mass + params.aux_boom_mass)
+    )
     for q1, q2, dq1, dq2 in random_states(seed):
-        np.testing.assert_allclose(as_array(mass_matrix(params, q2)), spec_mass_matrix(params, q2),
-                                   rtol=1e-13, atol=1e-13 * inertia)
+        np.testing.assert_allclose(
+            as_array(mass_matrix(params, q2)),
+            spec_mass_matrix(params, q2),
+            rtol=1e-13,
+            atol=1e-13 * inertia,
+        )
         s2 = math.sin(q2)
         expected_c = np.array([[k * s2 * dq2, 0.5 * k * s2 * dq2], [-0.5 * k * s2 * dq1, 0.0]])
-        np.testing.assert_allclose(as_array(coriolis_matrix(params, q2, dq1, dq2)), expected_c,
-                                   rtol=1e-13, atol=1e-13 * inertia)
-        np.testing.assert_allclose(gravity_vector(params, q1, q2), spec_gravity(params, q1, q2),
-                                   rtol=1e-12, atol=1e-13 * weight)
+        np.testing.assert_allclose(
+            as_array(coriolis_matrix(params, q2, dq1, dq2)),
+            expected_c,
+            rtol=1e-13,
+            atol=1e-13 * inertia,
+        )
+        np.testing.assert_allclose(
+            gravity_vector(params, q1, q2),
+            spec_gravity(params, q1, q2),
+            rtol=1e-12,
+            atol=1e-13 * weight,
+        )
 
 
 @pytest.mark.parametrize('seed', [3, 4, 5])
@@ -144,7 +210,9 @@ def test_coriolis_is_christoffel_vector(params, seed):
         cq = as_array(coriolis_matrix(params, q2, dq1, dq2)) @ dq
         tol = 1e-7 * inertia * (1.0 + dq @ dq)
         np.testing.assert_allclose(cq, expected, rtol=0, atol=tol)
-        hb = np.array(bias_forces(params, q1, q2, dq1, dq2)) - np.array(gravity_vector(params, q1, q2))
+        hb = np.array(bias_forces(params, q1, q2, dq1, dq2)) - np.array(
+            gravity_vector(params, q1, q2)
+        )
         np.testing.assert_allclose(hb, expected, rtol=0, atol=tol)
 
 
@@ -173,12 +241,20 @@ def test_gravity_is_gradient_of_potential(params, seed):
     h = 1e-6
     for q1, q2, _dq1, _dq2 in random_states(seed):
         g = np.array(gravity_vector(params, q1, q2))
-        for v in (lambda a, b: potential_energy(params, a, b), lambda a, b: spec_potential(params, a, b)):
-            grad = np.array([(v(q1 + h, q2) - v(q1 - h, q2)) / (2 * h),
-                             (v(q1, q2 + h) - v(q1, q2 - h)) / (2 * h)])
+        for v in (
+            lambda a, b: potential_energy(params, a, b),
+            lambda a, b: spec_potential(params, a, b),
+        ):
+            grad = np.array(
+                [
+                    (v(q1 + h, q2) - v(q1 - h, q2)) / (2 * h),
+                    (v(q1, q2 + h) - v(q1, q2 - h)) / (2 * h),
+                ]
+            )
             np.testing.assert_allclose(grad, g, rtol=0, atol=1e-7 * weight)
-        assert potential_energy(params, q1, q2) == pytest.approx(spec_potential(params, q1, q2),
-                                                                 rel=1e-12, abs=1e-12 * weight)
+        assert potential_energy(params, q1, q2) == pytest.approx(
+            spec_potential(params, q1, q2), rel=1e-12, abs=1e-12 * weight
+        )
 
 
 def test_mass_matrix_symmetric_positive_definite(params):
@@ -192,9 +268,14 @@ def test_mass_matrix_symmetric_positive_definite(params):
 
 def test_determinant_exceeds_appendix_b_by_boom_term(params):
     """Appendix B is not det M: det M − closed form = L² l² m1 (3m + m2)/9 (EQUATIONS.md §1)."""
-    m, m1, m2, L, l = (params.container_mass, params.main_boom_mass, params.aux_boom_mass,
-                       params.main_boom_length, params.aux_boom_length)
-    extra = L ** 2 * l ** 2 * m1 * (3 * m + m2) / 9
+    m, m1, m2, L, l = (
+        params.container_mass,
+        params.main_boom_mass,
+        params.aux_boom_mass,
+        params.main_boom_length,
+        params.aux_boom_length,
+    )
+    extra = L**2 * l**2 * m1 * (3 * m + m2) / 9
     for q2 in np.linspace(-math.pi, math.pi, 73):
         m11, m12, m21, m22 = mass_matrix(params, float(q2))
         det = m11 * m22 - m12 * m21
@@ -209,15 +290,20 @@ def test_container_term_differs_from_point_mass_at_tip(params):
     A 'fix' to the point-mass term would make this test fail: it must be a conscious change.
     """
     m, L, l = params.container_mass, params.main_boom_length, params.aux_boom_length
-    lighter = CraneParameters(0.5 * m, params.main_boom_mass, params.aux_boom_mass, L, l, params.gravity)
+    lighter = CraneParameters(
+        0.5 * m, params.main_boom_mass, params.aux_boom_mass, L, l, params.gravity
+    )
     for q2 in np.linspace(-math.pi, math.pi, 13):
         c2 = math.cos(q2)
         container_share = 2.0 * (mass_matrix(params, q2)[0] - mass_matrix(lighter, q2)[0])
-        point_mass = m * (L ** 2 + l ** 2 - 2 * L * l * c2)
-        assert container_share - point_mass == pytest.approx(2 * L * (L - l) * m, rel=1e-9, abs=1e-9 * m * L * L)
+        point_mass = m * (L**2 + l**2 - 2 * L * l * c2)
+        assert container_share - point_mass == pytest.approx(
+            2 * L * (L - l) * m, rel=1e-9, abs=1e-9 * m * L * L
+        )
 
 
 # --- energy and acceleration ------------------------------------------------------------
+
 
 @pytest.mark.parametrize('seed', [10, 11])
 def test_kinetic_energy_and_acceleration_solve_eq1(params, seed):
@@ -240,7 +326,9 @@ def test_solve2_against_numpy():
     for _ in range(50):
         a = rng.normal(size=4)
         b = rng.normal(size=2)
-        np.testing.assert_allclose(solve2(tuple(a), *b), np.linalg.solve(a.reshape(2, 2), b), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            solve2(tuple(a), *b), np.linalg.solve(a.reshape(2, 2), b), rtol=1e-9, atol=1e-12
+        )
 
 
 def _integrate(profile, state: CraneState, dt: float, duration: float, control) -> CraneState:
@@ -251,7 +339,7 @@ def _integrate(profile, state: CraneState, dt: float, duration: float, control) 
 
 
 def test_rk4_conserves_kinetic_energy_when_gravity_is_compensated():
-    """u = G and no uncertainty leave M q̈ + C q̇ = 0, so ½q̇ᵀMq̇ is constant (EQUATIONS.md §1).
+    """`u` = G and no uncertainty leave M q̈ + C q̇ = 0, so ½q̇ᵀMq̇ is constant (EQUATIONS.md §1).
 
     With rk4_step u is held over each step, so u = G(q_k) would cancel gravity only to
     O(dt) (see the next test).  Exact cancellation is g = 0 (then G ≡ 0 and u = G = 0);
@@ -259,7 +347,9 @@ def test_rk4_conserves_kinetic_energy_when_gravity_is_compensated():
     """
     p = CraneParameters(gravity=0.0)
     start = CraneState(0.3, 2.0, 0.4, -0.9)
-    end = _integrate(nominal_profile(p), start, 1e-3, 10.0, lambda s: gravity_vector(p, s.q1, s.q2))
+    end = _integrate(
+        nominal_profile(p), start, 1e-3, 10.0, lambda s: gravity_vector(p, s.q1, s.q2)
+    )
     e0 = kinetic_energy(p, start.q2, start.dq1, start.dq2)
     e1 = kinetic_energy(p, end.q2, end.dq1, end.dq2)
     assert abs(end.q2 - start.q2) > 0.5  # the state really moved
@@ -267,19 +357,21 @@ def test_rk4_conserves_kinetic_energy_when_gravity_is_compensated():
 
 
 def test_held_gravity_compensation_drifts_first_order_in_dt():
-    """u = G(q_k) held over [t_k, t_k + dt]: the energy error is the hold's, O(dt) (not RK4's)."""
+    """`u` = G(q_k) held over [t_k, t_k + dt]: the energy error is the hold's, O(dt), not RK4's."""
     p = NOMINAL_PARAMETERS
     start = CraneState(0.6, 1.8, 0.4, -0.5)
     e0 = kinetic_energy(p, start.q2, start.dq1, start.dq2)
     drift = []
     for dt in (2e-3, 1e-3):
-        end = _integrate(nominal_profile(p), start, dt, 3.0, lambda s: gravity_vector(p, s.q1, s.q2))
+        end = _integrate(
+            nominal_profile(p), start, dt, 3.0, lambda s: gravity_vector(p, s.q1, s.q2)
+        )
         drift.append(kinetic_energy(p, end.q2, end.dq1, end.dq2) - e0)
     assert drift[0] / drift[1] == pytest.approx(2.0, rel=0.05)
 
 
 def test_rk4_conserves_total_energy_unforced():
-    """u = 0, no uncertainty: T + V = ½q̇ᵀMq̇ + V is conserved (G = ∂V/∂q), 10 s, dt = 1 ms."""
+    """`u` = 0, no uncertainty: T + V = ½q̇ᵀMq̇ + V is conserved (G = ∂V/∂q), 10 s, dt = 1 ms."""
     p = NOMINAL_PARAMETERS
     start = CraneState(1.0, 1.5, 0.3, -0.2)
 
@@ -316,17 +408,25 @@ def test_rk4_is_fourth_order(profile_name):
 
 # --- uncertainty profiles (Sec. 5.2) ----------------------------------------------------
 
+
 @pytest.mark.parametrize('t', [0.0, 0.5, math.pi / 4, 1.0, 10.0, 37.2, 60.0])
 def test_paper_sec52_profile(t):
-    """m = mᴺ(1 + 0.02 sin t), m1 = 1.02 m1ᴺ, m2 = 1.01 m2ᴺ, L = Lᴺ(1 + 0.02 sin(t + π/4)),
-    l = lᴺ(1 + 0.01 sin(t + π/3)), g unchanged (EQUATIONS.md §6)."""
+    """The Sec. 5.2 profile (EQUATIONS.md §6).
+
+    m = mᴺ(1 + 0.02 sin t), m1 = 1.02 m1ᴺ, m2 = 1.01 m2ᴺ, L = Lᴺ(1 + 0.02 sin(t + π/4)),
+    l = lᴺ(1 + 0.01 sin(t + π/3)), g unchanged.
+    """
     n = NOMINAL_PARAMETERS
     p = make_profile('paper_sec52')(t)
     assert p.container_mass == pytest.approx(200.0 * (1 + 0.02 * math.sin(t)), rel=1e-14)
     assert p.main_boom_mass == pytest.approx(1020.0, rel=1e-14)
     assert p.aux_boom_mass == pytest.approx(404.0, rel=1e-14)
-    assert p.main_boom_length == pytest.approx(15.0 * (1 + 0.02 * math.sin(t + math.pi / 4)), rel=1e-14)
-    assert p.aux_boom_length == pytest.approx(4.0 * (1 + 0.01 * math.sin(t + math.pi / 3)), rel=1e-14)
+    assert p.main_boom_length == pytest.approx(
+        15.0 * (1 + 0.02 * math.sin(t + math.pi / 4)), rel=1e-14
+    )
+    assert p.aux_boom_length == pytest.approx(
+        4.0 * (1 + 0.01 * math.sin(t + math.pi / 3)), rel=1e-14
+    )
     assert p.gravity == n.gravity
 
 
@@ -336,7 +436,9 @@ def test_paper_sec52_profile_scales_a_given_base():
     p = paper_sec52_profile(base)(2.0)
     assert p.container_mass == pytest.approx(base.container_mass * (1 + 0.02 * math.sin(2.0)))
     assert p.main_boom_mass == pytest.approx(1.02 * base.main_boom_mass)
-    assert p.aux_boom_length == pytest.approx(base.aux_boom_length * (1 + 0.01 * math.sin(2.0 + math.pi / 3)))
+    assert p.aux_boom_length == pytest.approx(
+        base.aux_boom_length * (1 + 0.01 * math.sin(2.0 + math.pi / 3))
+    )
     assert p.gravity == base.gravity
 
 
@@ -353,8 +455,17 @@ def test_unknown_profile_lists_known_names():
     assert 'sec53' in str(info.value) and 'nominal' in str(info.value)
 
 
-@pytest.mark.parametrize('field', ['container_mass', 'main_boom_mass', 'aux_boom_mass',
-                                   'main_boom_length', 'aux_boom_length', 'gravity'])
+@pytest.mark.parametrize(
+    'field',
+    [
+        'container_mass',
+        'main_boom_mass',
+        'aux_boom_mass',
+        'main_boom_length',
+        'aux_boom_length',
+        'gravity',
+    ],
+)
 @pytest.mark.parametrize('bad', [0.0, -1.0, math.nan, math.inf])
 def test_parameters_validate_names_the_field(field, bad):
     p = CraneParameters(**{field: bad})
@@ -365,12 +476,19 @@ def test_parameters_validate_names_the_field(field, bad):
 def test_table1_defaults():
     """Table 1: m = 200 kg, m1 = 1000 kg, m2 = 400 kg, L = 15 m, l = 4 m; g = 9.81 m/s²."""
     n = CraneParameters()
-    assert (n.container_mass, n.main_boom_mass, n.aux_boom_mass, n.main_boom_length,
-            n.aux_boom_length, n.gravity) == (200.0, 1000.0, 400.0, 15.0, 4.0, 9.81)
+    assert (
+        n.container_mass,
+        n.main_boom_mass,
+        n.aux_boom_mass,
+        n.main_boom_length,
+        n.aux_boom_length,
+        n.gravity,
+    ) == (200.0, 1000.0, 400.0, 15.0, 4.0, 9.81)
     n.validate()
 
 
 # --- CranePlant -------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize('dt_ns', [0, -1])
 def test_plant_rejects_non_positive_step(dt_ns):
@@ -379,7 +497,10 @@ def test_plant_rejects_non_positive_step(dt_ns):
 
 
 def test_plant_steps_with_integer_stamps_and_rk4():
-    """t_k = k·dt in integer ns; each step is rk4_step at t_k with the true parameters at stage times."""
+    """t_k = k·dt in integer ns.
+
+    Each step is rk4_step at t_k with the true parameters at stage times.
+    """
     profile = paper_sec52_profile()
     start = CraneState(0.2, 2.0, 0.01, 0.02)
     plant = CranePlant(profile, 1_000_000, start)

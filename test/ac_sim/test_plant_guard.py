@@ -6,14 +6,36 @@ import math
 
 import pytest
 
+from ac_common.crane_model import (
+    NOMINAL_PARAMETERS,
+    CranePlant,
+    CraneState,
+    gravity_vector,
+    kinetic_energy,
+    nominal_profile,
+)
 from ac_common.parameter_spec import ParameterValueError, resolve
-from ac_common.crane_model import (NOMINAL_PARAMETERS, CranePlant, CraneState, gravity_vector, kinetic_energy,
-                                nominal_profile)
 from ac_sim.parameters import SIM_SPECS, build_options
-from ac_sim.plant_guard import (REJECT_ANSWERED, REJECT_FUTURE, REJECT_JOINTS, REJECT_LENGTH, REJECT_NON_FINITE,
-                                REJECT_NOT_A_STATE, REJECT_TOO_OLD, UNKNOWN_NODE_NAME, CommandError,
-                                Disturbance, add, controller_conflict, lockstep_stamp_rule, parse_effort,
-                                realtime_stamp_rule, safe_effort, saturate, window_stats)
+from ac_sim.plant_guard import (
+    REJECT_ANSWERED,
+    REJECT_FUTURE,
+    REJECT_JOINTS,
+    REJECT_LENGTH,
+    REJECT_NON_FINITE,
+    REJECT_NOT_A_STATE,
+    REJECT_TOO_OLD,
+    UNKNOWN_NODE_NAME,
+    CommandError,
+    Disturbance,
+    add,
+    controller_conflict,
+    lockstep_stamp_rule,
+    parse_effort,
+    realtime_stamp_rule,
+    safe_effort,
+    saturate,
+    window_stats,
+)
 
 DAMPING = build_options(resolve(SIM_SPECS, {})).safe_damping
 DT_NS = 1_000_000
@@ -33,7 +55,9 @@ def run_safe(state: CraneState, steps: int):
 def test_safe_effort_holds_the_nominal_plant_at_rest(q):
     """At rest u = Gᴺ(q) cancels gravity exactly: q̈ = 0, the state does not move."""
     state = CraneState(q[0], q[1], 0.0, 0.0)
-    assert safe_effort(NOMINAL_PARAMETERS, q, (0.0, 0.0), DAMPING) == gravity_vector(NOMINAL_PARAMETERS, *q)
+    assert safe_effort(NOMINAL_PARAMETERS, q, (0.0, 0.0), DAMPING) == gravity_vector(
+        NOMINAL_PARAMETERS, *q
+    )
     assert run_safe(state, 200)[-1] == state
 
 
@@ -42,7 +66,9 @@ def test_safe_effort_dissipates_kinetic_energy():
     states = run_safe(CraneState(math.radians(10.0), math.radians(118.0), 0.05, -0.05), 3000)
     energy = [kinetic_energy(NOMINAL_PARAMETERS, s.q2, s.dq1, s.dq2) for s in states]
     assert all(b <= a for a, b in zip(energy, energy[1:]))
-    assert all(b < a for a, b in zip(energy, energy[1:]) if a > 1e-12 * energy[0])  # above rounding
+    assert all(
+        b < a for a, b in zip(energy, energy[1:]) if a > 1e-12 * energy[0]
+    )  # above rounding
     # Decay time about M_ii/d_i ≈ 0.05 s (module docstring): after 3 s nothing is left.
     assert energy[-1] < 1e-6 * energy[0]
     assert abs(states[-1].dq1) < 1e-5 and abs(states[-1].dq2) < 1e-5
@@ -96,16 +122,19 @@ def test_lockstep_stamp_rule():
     assert lockstep_stamp_rule(4, 5)[0] == REJECT_ANSWERED
 
 
-@pytest.mark.parametrize('stamp, newest, category', [
-    (10 * DT_NS, 5 * DT_NS, None),          # the current state
-    (7 * DT_NS, 5 * DT_NS, None),           # a recent one, newer than the last accepted
-    (10 * DT_NS, None, None),               # the first command
-    (11 * DT_NS, 5 * DT_NS, REJECT_FUTURE),
-    (7 * DT_NS + 1, 5 * DT_NS, REJECT_NOT_A_STATE),
-    (5 * DT_NS, 5 * DT_NS, REJECT_ANSWERED),
-    (4 * DT_NS, 5 * DT_NS, REJECT_ANSWERED),
-    (6 * DT_NS, None, REJECT_TOO_OLD),      # 4 steps old, max age 3 steps
-])
+@pytest.mark.parametrize(
+    'stamp, newest, category',
+    [
+        (10 * DT_NS, 5 * DT_NS, None),  # the current state
+        (7 * DT_NS, 5 * DT_NS, None),  # a recent one, newer than the last accepted
+        (10 * DT_NS, None, None),  # the first command
+        (11 * DT_NS, 5 * DT_NS, REJECT_FUTURE),
+        (7 * DT_NS + 1, 5 * DT_NS, REJECT_NOT_A_STATE),
+        (5 * DT_NS, 5 * DT_NS, REJECT_ANSWERED),
+        (4 * DT_NS, 5 * DT_NS, REJECT_ANSWERED),
+        (6 * DT_NS, None, REJECT_TOO_OLD),  # 4 steps old, max age 3 steps
+    ],
+)
 def test_realtime_stamp_rule(stamp, newest, category):
     rule = realtime_stamp_rule(stamp, 10 * DT_NS, newest, DT_NS, 3 * DT_NS)
     assert (rule and rule[0]) == category or (rule is None and category is None)
@@ -114,9 +143,10 @@ def test_realtime_stamp_rule(stamp, newest, category):
 def test_parse_effort_by_name_and_every_reason():
     assert parse_effort(['aux_boom_joint', 'main_boom_joint'], [2.0, 1.0]) == (1.0, 2.0)
     for names, effort, category in [
-            (['main_boom_joint'], [1.0], REJECT_JOINTS),
-            (['main_boom_joint', 'aux_boom_joint'], [1.0], REJECT_LENGTH),
-            (['main_boom_joint', 'aux_boom_joint'], [1.0, math.nan], REJECT_NON_FINITE)]:
+        (['main_boom_joint'], [1.0], REJECT_JOINTS),
+        (['main_boom_joint', 'aux_boom_joint'], [1.0], REJECT_LENGTH),
+        (['main_boom_joint', 'aux_boom_joint'], [1.0, math.nan], REJECT_NON_FINITE),
+    ]:
         with pytest.raises(CommandError) as info:
             parse_effort(names, effort)
         assert info.value.category == category
@@ -127,8 +157,9 @@ def test_controller_conflict_needs_two_node_names():
     # A restarted node's old endpoint lingers until its lease expires: not a conflict.
     assert controller_conflict([('/', 'ac_controller'), ('/', 'ac_controller')]) is None
     assert controller_conflict([('/', 'ac_controller'), ('/', UNKNOWN_NODE_NAME)]) is None
-    assert controller_conflict([('/', 'ac_controller'), ('/ns', 'ac_controller'), ('/', 'smc')]) == [
-        '/ac_controller', '/ns/ac_controller', '/smc']
+    assert controller_conflict(
+        [('/', 'ac_controller'), ('/ns', 'ac_controller'), ('/', 'smc')]
+    ) == ['/ac_controller', '/ns/ac_controller', '/smc']
 
 
 def test_window_stats_nearest_rank_p99():
@@ -138,12 +169,15 @@ def test_window_stats_nearest_rank_p99():
     assert window_stats([3.0]) == (3.0, 3.0, 3.0)
 
 
-@pytest.mark.parametrize('overrides, name, rule', [
-    ({'mode': 'realtime', 'command_timeout': 0.001}, 'command_timeout', '2·dt'),
-    ({'mode': 'realtime', 'dt': 0.01, 'command_timeout': 0.015}, 'command_timeout', '2·dt'),
-    ({'mode': 'realtime', 'safe_damping': (1e9, 0.0)}, 'safe_damping', 'dt·d/M_ii'),
-    ({'disturbance_duration': 1e-10}, 'disturbance_duration', '1 ns'),
-])
+@pytest.mark.parametrize(
+    'overrides, name, rule',
+    [
+        ({'mode': 'realtime', 'command_timeout': 0.001}, 'command_timeout', '2·dt'),
+        ({'mode': 'realtime', 'dt': 0.01, 'command_timeout': 0.015}, 'command_timeout', '2·dt'),
+        ({'mode': 'realtime', 'safe_damping': (1e9, 0.0)}, 'safe_damping', 'dt·d/M_ii'),
+        ({'disturbance_duration': 1e-10}, 'disturbance_duration', '1 ns'),
+    ],
+)
 def test_options_refuse_inconsistent_values_naming_the_parameter(overrides, name, rule):
     with pytest.raises(ParameterValueError) as info:
         build_options(resolve(SIM_SPECS, overrides))

@@ -1,4 +1,7 @@
-"""A command may name the state it answers (position, velocity by joint name): `parse_answered_state`."""
+"""A command may name the state it answers: `parse_answered_state`.
+
+The state is given as position and velocity by joint name.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +21,9 @@ def test_the_answered_state_is_read_by_joint_name():
     assert parse_answered_state([AUX, MAIN], [2.0, 0.5], [-1.0, 0.25]) == (0.5, 2.0, 0.25, -1.0)
 
 
-@pytest.mark.parametrize('position, velocity', [([0.5, 2.0], []), ([0.5], [0.1, 0.2]), ([], [0.1, 0.2])])
+@pytest.mark.parametrize(
+    'position, velocity', [([0.5, 2.0], []), ([0.5], [0.1, 0.2]), ([], [0.1, 0.2])]
+)
 def test_an_incomplete_answered_state_is_refused(position, velocity):
     with pytest.raises(CommandError) as info:
         parse_answered_state([MAIN, AUX], position, velocity)

@@ -8,9 +8,8 @@ GIDs of their own, as two processes do).
 from __future__ import annotations
 
 import pytest
-
 import rclpy
-
+from fake_controller import FakeController
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -20,7 +19,6 @@ from ac_common.ros import LOOP_QOS
 from ac_common.stamps import ns_to_stamp
 from ac_common.timeline import format_gid
 from ac_sim.sim_node import CraneSimNode
-from fake_controller import FakeController
 
 pytestmark = pytest.mark.ros
 
@@ -28,7 +26,9 @@ U = (150000.0, 8000.0)
 
 
 def make(ros_context, executor, **params):
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]
+    )
     fake = FakeController(ros_context)
     executor.add_node(sim)
     executor.add_node(fake.node)
@@ -36,7 +36,12 @@ def make(ros_context, executor, **params):
 
 
 def command(stamp_ns, effort, position=(), velocity=()):
-    msg = JointState(name=list(JOINT_NAMES), effort=list(effort), position=list(position), velocity=list(velocity))
+    msg = JointState(
+        name=list(JOINT_NAMES),
+        effort=list(effort),
+        position=list(position),
+        velocity=list(velocity),
+    )
     ns_to_stamp(stamp_ns, msg.header.stamp)
     return msg
 
@@ -72,7 +77,9 @@ def _leave(executor, node):
 
 
 def pub_gid(sim, node):
-    infos = [i for i in sim.get_publishers_info_by_topic(CLOCK_TOPIC) if i.node_name == node.get_name()]
+    infos = [
+        i for i in sim.get_publishers_info_by_topic(CLOCK_TOPIC) if i.node_name == node.get_name()
+    ]
     assert len(infos) == 1
     return infos[0].endpoint_gid
 
@@ -83,16 +90,31 @@ def test_a_second_plant_pauses_the_loop_until_it_leaves(ros_context, executor, s
     node, pub = _foreign(ros_context, executor, CLOCK_TOPIC, ClockMsg)
     assert spin(executor, lambda: sim.second_plant is not None, timeout_sec=10.0)
     gid = format_gid(pub_gid(sim, node))
-    assert '/second_plant' in sim.second_plant and gid in sim.second_plant and '/ac_sim' in sim.second_plant
-    assert spin(executor, lambda: fake.has_report(lambda s, v: s.level == s.ERROR and gid in s.message
-                                                  and 'a second plant' in s.message), timeout_sec=5.0)
+    assert (
+        '/second_plant' in sim.second_plant
+        and gid in sim.second_plant
+        and '/ac_sim' in sim.second_plant
+    )
+    assert spin(
+        executor,
+        lambda: fake.has_report(
+            lambda s, v: s.level == s.ERROR and gid in s.message and 'a second plant' in s.message
+        ),
+        timeout_sec=5.0,
+    )
     fake.send(0, JOINT_NAMES, U)  # the answer to the pending state: held back, not applied
     assert spin(executor, lambda: sim.rejected_by_reason['second_plant'] == 1, timeout_sec=5.0)
     assert not spin(executor, lambda: sim.step_index > 0, timeout_sec=0.5), 'the plant pauses'
     _leave(executor, node)
     # The one command kept for the pending state is applied once the extra endpoint is gone.
-    assert spin(executor, lambda: sim.second_plant is None and sim.step_index == 1, timeout_sec=10.0)
-    assert spin(executor, lambda: len(fake.states) >= 2 and tuple(fake.states[-1].effort) == U, timeout_sec=5.0)
+    assert spin(
+        executor, lambda: sim.second_plant is None and sim.step_index == 1, timeout_sec=10.0
+    )
+    assert spin(
+        executor,
+        lambda: len(fake.states) >= 2 and tuple(fake.states[-1].effort) == U,
+        timeout_sec=5.0,
+    )
     assert sim.second_plant_episodes == 1
 
 
@@ -101,7 +123,9 @@ def test_a_plant_does_not_start_while_a_second_one_publishes(ros_context, execut
     sim, fake = make(ros_context, executor, duration=0.01)
     fake.answer = lambda msg: U
     assert spin(executor, lambda: sim.second_plant is not None, timeout_sec=10.0)
-    assert not spin(executor, lambda: fake.states, timeout_sec=0.5), 'no state while two plants exist'
+    assert not spin(executor, lambda: fake.states, timeout_sec=0.5), (
+        'no state while two plants exist'
+    )
     _leave(executor, node)
     assert spin(executor, lambda: sim.finished, timeout_sec=15.0)
     assert sim.step_index == 10

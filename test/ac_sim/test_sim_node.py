@@ -7,28 +7,30 @@ import subprocess
 import sys
 
 import pytest
-
+from fake_controller import FakeController
 from rclpy.parameter import Parameter
 
 from ac_common.interface import JOINT_NAMES
 from ac_common.ros import LOOP_QOS, StartupError
 from ac_common.stamps import stamp_to_ns
 from ac_sim.sim_node import CraneSimNode
-from fake_controller import FakeController
 
 pytestmark = pytest.mark.ros
 
 
-@pytest.mark.parametrize('name, value, rule', [
-    ('dt', -0.001, 'dt'),
-    ('dt', 0.0, 'dt'),
-    ('duration', 1e-7, 'duration'),
-    ('initial_position_deg', [10.0], 'needs 2 values'),
-    ('initial_velocity_deg_per_s', [0.0, math.nan], 'finite'),
-    ('uncertainty_profile', 'bogus', 'one of'),
-    ('container_mass', -200.0, 'container_mass'),
-    ('main_boom_length', 0.0, 'main_boom_length'),
-])
+@pytest.mark.parametrize(
+    'name, value, rule',
+    [
+        ('dt', -0.001, 'dt'),
+        ('dt', 0.0, 'dt'),
+        ('duration', 1e-7, 'duration'),
+        ('initial_position_deg', [10.0], 'needs 2 values'),
+        ('initial_velocity_deg_per_s', [0.0, math.nan], 'finite'),
+        ('uncertainty_profile', 'bogus', 'one of'),
+        ('container_mass', -200.0, 'container_mass'),
+        ('main_boom_length', 0.0, 'main_boom_length'),
+    ],
+)
 def test_invalid_parameter_stops_start_up_naming_it(ros_context, name, value, rule):
     with pytest.raises(StartupError) as info:
         CraneSimNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
@@ -36,22 +38,34 @@ def test_invalid_parameter_stops_start_up_naming_it(ros_context, name, value, ru
 
 
 def test_invalid_parameter_exits_with_code_2_and_says_why():
-    proc = subprocess.run([sys.executable, '-m', 'ac_sim.sim_node', '--ros-args', '-p', 'dt:=-0.5'],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, '-m', 'ac_sim.sim_node', '--ros-args', '-p', 'dt:=-0.5'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     assert "'dt'" in proc.stderr + proc.stdout
 
 
-@pytest.mark.parametrize('stamp_ns, names, effort', [
-    (0, JOINT_NAMES, [math.nan, 0.0]),
-    (0, JOINT_NAMES, [0.0, math.inf]),
-    (0, ['main_boom_joint'], [1.0]),
-    (0, ['main_boom_joint', 'wrist_joint'], [1.0, 2.0]),
-    (0, JOINT_NAMES, [1.0, 2.0, 3.0]),
-    (1_000_000, JOINT_NAMES, [1.0, 2.0]),  # answers a state that does not exist yet
-], ids=['nan', 'inf', 'missing-joint', 'unknown-joint', 'wrong-length', 'wrong-stamp'])
-def test_bad_command_never_reaches_the_integrator(ros_context, executor, spin, stamp_ns, names, effort):
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.01)])
+@pytest.mark.parametrize(
+    'stamp_ns, names, effort',
+    [
+        (0, JOINT_NAMES, [math.nan, 0.0]),
+        (0, JOINT_NAMES, [0.0, math.inf]),
+        (0, ['main_boom_joint'], [1.0]),
+        (0, ['main_boom_joint', 'wrist_joint'], [1.0, 2.0]),
+        (0, JOINT_NAMES, [1.0, 2.0, 3.0]),
+        (1_000_000, JOINT_NAMES, [1.0, 2.0]),  # answers a state that does not exist yet
+    ],
+    ids=['nan', 'inf', 'missing-joint', 'unknown-joint', 'wrong-length', 'wrong-stamp'],
+)
+def test_bad_command_never_reaches_the_integrator(
+    ros_context, executor, spin, stamp_ns, names, effort
+):
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=0.01)]
+    )
     fake = FakeController(ros_context)
     executor.add_node(sim)
     executor.add_node(fake.node)
@@ -72,24 +86,31 @@ def test_bad_command_never_reaches_the_integrator(ros_context, executor, spin, s
 def test_aux_boom_longer_than_main_boom_is_refused(ros_context):
     """M of Appendix A is positive definite only for l ≤ L (EQUATIONS.md §1)."""
     with pytest.raises(StartupError) as info:
-        CraneSimNode(context=ros_context, parameter_overrides=[Parameter('aux_boom_length', value=20.0)])
+        CraneSimNode(
+            context=ros_context, parameter_overrides=[Parameter('aux_boom_length', value=20.0)]
+        )
     assert 'aux_boom_length' in str(info.value) and 'main_boom_length' in str(info.value)
 
 
 def test_ground_truth_is_the_true_plant_at_each_state(ros_context, executor, spin):
     """/ac/plant_truth: the Sec. 5.2 true parameters at t_k and the true M(q_k)."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from ac_common.interface import PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC
-    from ac_common.crane_model import mass_matrix, paper_sec52_profile
 
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[Parameter('duration', value=0.01)])
+    from ac_common.crane_model import mass_matrix, paper_sec52_profile
+    from ac_common.interface import PLANT_TRUTH_STATUS, PLANT_TRUTH_TOPIC
+
+    sim = CraneSimNode(
+        context=ros_context, parameter_overrides=[Parameter('duration', value=0.01)]
+    )
     fake = FakeController(ros_context)
     truths = []
     fake.node.create_subscription(DiagnosticArray, PLANT_TRUTH_TOPIC, truths.append, LOOP_QOS)
     executor.add_node(sim)
     executor.add_node(fake.node)
     for k in range(3):
-        assert spin(executor, lambda: len(fake.states) == k + 1 and len(truths) == k + 1, timeout_sec=10.0)
+        assert spin(
+            executor, lambda: len(fake.states) == k + 1 and len(truths) == k + 1, timeout_sec=10.0
+        )
         fake.send(k * 1_000_000, JOINT_NAMES, [150000.0, 8000.0])
     profile = paper_sec52_profile()
     for state, truth in zip(fake.states, truths):
@@ -105,27 +126,44 @@ def test_ground_truth_is_the_true_plant_at_each_state(ros_context, executor, spi
 
 
 def test_a_diverging_integration_stops_the_run_without_publishing_nan(ros_context, executor, spin):
-    """An absurd torque on a tiny crane makes RK4 overflow: the run stops, nothing non-finite
-    is published, and the reason is on /diagnostics."""
+    """An absurd torque on a tiny crane makes RK4 overflow.
+
+    The run stops, nothing non-finite is published, and the reason is on /diagnostics.
+    """
     from diagnostic_msgs.msg import DiagnosticArray
+
     from ac_common.interface import DIAGNOSTICS_TOPIC
     from ac_common.ros import DIAGNOSTICS_QOS
-    sim = CraneSimNode(context=ros_context, parameter_overrides=[
-        Parameter('duration', value=1.0), Parameter('dt', value=0.1),
-        Parameter('effort_limit', value=[1e9, 1e9]),
-        Parameter('container_mass', value=1e-6), Parameter('main_boom_mass', value=1e-6),
-        Parameter('aux_boom_mass', value=1e-6)])
+
+    sim = CraneSimNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter('duration', value=1.0),
+            Parameter('dt', value=0.1),
+            Parameter('effort_limit', value=[1e9, 1e9]),
+            Parameter('container_mass', value=1e-6),
+            Parameter('main_boom_mass', value=1e-6),
+            Parameter('aux_boom_mass', value=1e-6),
+        ],
+    )
     fake = FakeController(ros_context)
     reports = []
-    fake.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, reports.append, DIAGNOSTICS_QOS)
+    fake.node.create_subscription(
+        DiagnosticArray, DIAGNOSTICS_TOPIC, reports.append, DIAGNOSTICS_QOS
+    )
     executor.add_node(sim)
     executor.add_node(fake.node)
     for k in range(10):
-        if not spin(executor, lambda: sim.finished or len(fake.states) == k + 1, timeout_sec=10.0) or sim.finished:
+        if (
+            not spin(executor, lambda: sim.finished or len(fake.states) == k + 1, timeout_sec=10.0)
+            or sim.finished
+        ):
             break
         fake.send(k * 100_000_000, JOINT_NAMES, [1e9, -1e9])
     assert spin(executor, lambda: sim.finished, timeout_sec=10.0)
     assert sim.diverged is not None and 'diverged' in sim.diverged
     for state in fake.states:
         assert all(math.isfinite(v) for v in (*state.position, *state.velocity, *state.effort))
-    assert spin(executor, lambda: any('diverged' in r.status[0].message for r in reports), timeout_sec=5.0)
+    assert spin(
+        executor, lambda: any('diverged' in r.status[0].message for r in reports), timeout_sec=5.0
+    )

@@ -266,5 +266,6 @@ def test_generated_sequences_keep_the_invariants(events):
         if before_state is PlantState.FINISHED:
             assert sup.state is PlantState.FINISHED
         assert (sup.state is PlantState.FINISHED) == (sup.plant.step_index == 4)
-        assert (sup.conflict is not None) == (len(graph.controllers) > 1) or \
-            sup.watch.traffic_peak is not None
+        assert (sup.conflict is not None) == (
+            len(graph.controllers) > 1
+        ) or sup.watch.traffic_peak is not None
