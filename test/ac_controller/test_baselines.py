@@ -1,4 +1,4 @@
-"""Tests of the baseline controllers (issue #4; paper Sec. 5, EQUATIONS.md §6).
+"""Tests of the baseline controllers (paper Sec. 5, EQUATIONS.md §6).
 
 Each law is checked by the property it is built on: ACBC's τ1 makes the nominal plant obey
 ë = −ξė (Eq. 18 with x = e); CBC is ADCBC without τ3; the LQR gain solves its CARE and

@@ -1,7 +1,8 @@
 """Tests of the offline closed loop (plant + cycloid + ADCBC; paper Sec. 5, EQUATIONS.md §6).
 
-The discretisation is fixed by issue #2: t_k = k·dt in integer ns, u_k computed at t_k and
-held over the step, RK4 plant with stage-time parameters, forward-Euler α̃.
+The discretisation every loop shares (docs/design.md): t_k = k·dt in integer ns, u_k
+computed at t_k and held over the step, RK4 plant with stage-time parameters, forward-Euler
+α̃.
 """
 
 from __future__ import annotations
