@@ -71,6 +71,16 @@ def fresh(profile: QoSProfile) -> QoSProfile:
     )
 
 
+def stream_publisher(node: Node, msg_type: Any, topic: str, profile: QoSProfile):
+    """A publisher of a stream outside the loop, whose QoS a params file may override.
+
+    For example `qos_overrides./ac/controller_state.publisher.depth: 100`.
+    """
+    return node.create_publisher(
+        msg_type, topic, fresh(profile), qos_overriding_options=STREAM_QOS_OVERRIDES
+    )
+
+
 # /diagnostics follows the ROS convention (diagnostic_updater): reliable, volatile.
 DIAGNOSTICS_QOS = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE

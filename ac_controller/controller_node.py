@@ -41,15 +41,14 @@ from ac_common.ros import (
     PLANT_INFO_QOS,
     REALTIME_INPUT_QOS,
     REALTIME_STREAM_DEPTH,
-    STREAM_QOS_OVERRIDES,
     StartupError,
     declare_parameters,
-    fresh,
     parameter_changes,
     plant_info_from,
     publisher_endpoints,
     run_node,
     shortened_publisher,
+    stream_publisher,
     user_overrides,
     with_sim_time_default,
 )
@@ -104,17 +103,9 @@ class ControllerNode(Node):
         self.second_plant: Optional[str] = None
         self._command_pub = self.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
         # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
-        self._state_pub = self.create_publisher(
-            DiagnosticArray,
-            CONTROLLER_STATE_TOPIC,
-            fresh(LOOP_QOS),
-            qos_overriding_options=STREAM_QOS_OVERRIDES,
-        )
-        self._diag_pub = self.create_publisher(
-            DiagnosticArray,
-            DIAGNOSTICS_TOPIC,
-            fresh(DIAGNOSTICS_QOS),
-            qos_overriding_options=STREAM_QOS_OVERRIDES,
+        self._state_pub = stream_publisher(self, DiagnosticArray, CONTROLLER_STATE_TOPIC, LOOP_QOS)
+        self._diag_pub = stream_publisher(
+            self, DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS
         )
         self._state_sub = self._reference_sub = None
         self.realtime_inputs = False

@@ -35,11 +35,11 @@ from ac_common.ros import (
     LOOP_QOS,
     PLANT_INFO_QOS,
     REALTIME_STREAM_DEPTH,
-    STREAM_QOS_OVERRIDES,
     StartupError,
     declare_parameters,
     fresh,
     run_node,
+    stream_publisher,
     user_overrides,
     wait_for_acks,
     with_sim_time_default,
@@ -145,17 +145,9 @@ class CraneSimNode(Node):
             JointState, JOINT_STATES_TOPIC, fresh(loop_qos), event_callbacks=resend
         )
         # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
-        self._truth_pub = self.create_publisher(
-            DiagnosticArray,
-            PLANT_TRUTH_TOPIC,
-            fresh(loop_qos),
-            qos_overriding_options=STREAM_QOS_OVERRIDES,
-        )
-        self._diag_pub = self.create_publisher(
-            DiagnosticArray,
-            DIAGNOSTICS_TOPIC,
-            fresh(DIAGNOSTICS_QOS),
-            qos_overriding_options=STREAM_QOS_OVERRIDES,
+        self._truth_pub = stream_publisher(self, DiagnosticArray, PLANT_TRUTH_TOPIC, loop_qos)
+        self._diag_pub = stream_publisher(
+            self, DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS
         )
         self._info_pub = self.create_publisher(DiagnosticArray, PLANT_INFO_TOPIC, PLANT_INFO_QOS)
 

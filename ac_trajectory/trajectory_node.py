@@ -32,13 +32,13 @@ from ac_common.ros import (
     PLANT_INFO_QOS,
     REALTIME_INPUT_QOS,
     REALTIME_STREAM_DEPTH,
-    STREAM_QOS_OVERRIDES,
     StartupError,
     declare_parameters,
     fresh,
     plant_info_from,
     publisher_endpoints,
     run_node,
+    stream_publisher,
     user_overrides,
     with_sim_time_default,
 )
@@ -71,11 +71,8 @@ class TrajectoryNode(Node):
         self.second_plant: Optional[str] = None
         self.realtime_inputs = False
         self._pub = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, LOOP_QOS)
-        self._diag_pub = self.create_publisher(
-            DiagnosticArray,
-            DIAGNOSTICS_TOPIC,
-            fresh(DIAGNOSTICS_QOS),
-            qos_overriding_options=STREAM_QOS_OVERRIDES,
+        self._diag_pub = stream_publisher(
+            self, DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS
         )
         self._sub = None
         self._subscribe_clock(LOOP_INPUT_QOS)
