@@ -103,10 +103,30 @@ class Transformed:
 def diffeomorphism(
     t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, bound: PerformanceBound
 ) -> Transformed:
-    """Eqs. 10–13: x = artanh(e/ϑ), ẋ = (ė − ϑ̇e/ϑ)/(ϑs), s = 1 − tanh²x.
+    """Map the tracking error into the unbounded coordinates x of the DDCP.
 
-    tanh x = e/ϑ exactly, so no tanh is evaluated.  q̈ = ϑ s ẍ + a with
-    a = ϑ̈T + P̈ + (2ϑ̇ẋ − 2ϑẋ²T)s (Eq. 13 rearranged).
+    x = artanh(e/ϑ), ẋ = (ė − ϑ̇e/ϑ)/(ϑs), s = 1 − tanh²x.  tanh x = e/ϑ exactly, so no
+    tanh is evaluated.  q̈ = ϑ s ẍ + a with a = ϑ̈T + P̈ + (2ϑ̇ẋ − 2ϑẋ²T)s.
+
+    Parameters
+    ----------
+    t
+        Time [s], for ϑ(t).
+    q, dq
+        Measured joint angles [rad] and velocities [rad/s].
+    ref
+        The reference P, Ṗ, P̈ at t.
+    bound
+        The prescribed bound ϑ(t).
+
+    Returns
+    -------
+    Transformed
+        e, ϑ, x, ẋ, the scale d = ϑs of Θ = M·diag(d), a, and whether |e| < ϑ.
+
+    References
+    ----------
+    Eqs. 10–15 (Eq. 13 rearranged); EQUATIONS.md §3.
     """
     (v1, v2), (dv1, dv2), (ddv1, ddv2) = bound.evaluate(t)
     (p1, p2), (dp1, dp2), (ddp1, ddp2) = ref.position, ref.velocity, ref.acceleration
@@ -166,9 +186,33 @@ def constraint_based_effort(
     q_inverse: Tuple[float, float, float, float],
     robust: bool = True,
 ) -> ControlOutput:
-    """τ1 (Eq. 21), τ2 (Eq. 23), τ3 (Eqs. 28–33) and dα̃/dt (Eq. 34) on the nominal model.
+    """The constraint-based effort u = τ1 + τ2 + τ3 and the adaptive rate dα̃/dt.
 
-    With robust=False, τ3 and the adaptation are left out (plain CBC).
+    Parameters
+    ----------
+    tr
+        The error in transformed coordinates (`diffeomorphism`, or the identity map).
+    q, dq
+        Measured joint angles [rad] and velocities [rad/s].
+    alpha
+        The adaptive gain α̃ at this step.
+    model
+        The nominal model (superscript N).
+    gains
+        ξ, κ, k1, k2, φ and Q.
+    q_inverse
+        Q⁻¹, row-major.
+    robust
+        False leaves τ3 and the adaptation out (plain CBC).
+
+    Returns
+    -------
+    ControlOutput
+        The effort, dα̃/dt and every inner quantity (ε, Z, η, τ1, τ2, τ3).
+
+    References
+    ----------
+    τ1 Eq. 21, τ2 Eq. 23, τ3 Eqs. 28–33, dα̃/dt Eq. 34, u Eq. 30; EQUATIONS.md §4–5.
     """
     m11, m12, m21, m22 = mass_matrix(model, q[1])
     d1, d2 = tr.scale

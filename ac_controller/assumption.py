@@ -21,10 +21,25 @@ def assumption_w(
     scale: np.ndarray,
     weight: np.ndarray = np.eye(2),
 ) -> np.ndarray:
-    """W per step.
+    """Assumption 1's W at each step.
 
-    true_mass, nominal_mass: (n, 2, 2) M and Mᴺ at each step's q; scale: (n, 2) the d of
-    Θ = M·diag(d) (ϑᵢ sᵢ for ADCBC, 1 for the untransformed laws); weight: Q (2, 2).
+    Parameters
+    ----------
+    true_mass, nominal_mass
+        (n, 2, 2): M and Mᴺ at each step's q.
+    scale
+        (n, 2): the d of Θ = M·diag(d) (ϑᵢ sᵢ for ADCBC, 1 for the untransformed laws).
+    weight
+        Q, (2, 2).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,): W; Assumption 1 asks W > −0.5.
+
+    References
+    ----------
+    Eqs. 24–27; EQUATIONS.md §5.
     """
     d = np.asarray(scale, dtype=float)[:, None, :]  # multiplies columns
     theta = np.asarray(true_mass, dtype=float) * d

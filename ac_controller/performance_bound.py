@@ -37,7 +37,22 @@ class PerformanceBound:
     def evaluate(
         self, t: float
     ) -> Tuple[Tuple[float, float], Tuple[float, float], Tuple[float, float]]:
-        """(ϑ, ϑ̇, ϑ̈) at time t, each a pair over the joints."""
+        """The bound and its derivatives at time t.
+
+        Parameters
+        ----------
+        t
+            Time [s].
+
+        Returns
+        -------
+        tuple
+            (ϑ, ϑ̇, ϑ̈), each a pair over the joints [rad, rad/s, rad/s²].
+
+        References
+        ----------
+        Eq. 8: ϑ(t) = (ϑ0 − ϑ∞) e^(−λt) + ϑ∞.
+        """
         (i1, i2), (f1, f2), (r1, r2) = self.initial, self.final, self.decay_rate
         x1 = (i1 - f1) * math.exp(-r1 * t)
         x2 = (i2 - f2) * math.exp(-r2 * t)

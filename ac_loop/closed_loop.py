@@ -90,7 +90,24 @@ class ClosedLoopResult:
 def run_closed_loop(
     scenario: Scenario, law, keep_outputs: bool = False, steps: Optional[int] = None
 ) -> ClosedLoopResult:
-    """Simulate `scenario` under a control law (`law(t, q, dq, reference, alpha)`)."""
+    """Simulate `scenario` under a control law, in the discretisation every loop shares.
+
+    Parameters
+    ----------
+    scenario
+        Plant, uncertainty profile, initial state, trajectory, dt and duration.
+    law
+        A control law, called as `law(t, q, dq, reference, alpha)` (`ControlLaw`).
+    keep_outputs
+        Keep every step's ControlOutput too.
+    steps
+        Stop after this many steps (default: the scenario's duration).
+
+    Returns
+    -------
+    ClosedLoopResult
+        Stamps, states, references, bounds, efforts and α̃ of every step.
+    """
     scenario.validate()
     plant = CranePlant(
         make_profile(scenario.uncertainty_profile, scenario.plant),

@@ -34,7 +34,24 @@ class CycloidTrajectory:
             )
 
     def sample(self, t: float) -> ReferenceSample:
-        """P(t), Ṗ(t), P̈(t) of Eqs. 4–6 (continuous in P and Ṗ at td; P̈ is 0 at both ends)."""
+        """The reference P(t), Ṗ(t), P̈(t) of both joints.
+
+        Continuous in P and Ṗ at td; P̈ is 0 at both ends.
+
+        Parameters
+        ----------
+        t
+            Time [s]; after td the reference rests at the target.
+
+        Returns
+        -------
+        ReferenceSample
+            Positions [rad], velocities [rad/s], accelerations [rad/s²]; P2 = ρ − P1.
+
+        References
+        ----------
+        Eqs. 2–6.
+        """
         p1, v1, a1 = self.main_boom(t)
         return ReferenceSample((p1, self.rho - p1), (v1, -v1), (a1, -a1))
 
