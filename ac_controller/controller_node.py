@@ -8,9 +8,8 @@ health summary on /diagnostics.  Inputs count when on the plant's timeline
 
 from __future__ import annotations
 
-import math
 import time
-from typing import Dict, Optional
+from typing import Dict
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -53,11 +52,18 @@ from ac_common.ros import (
     with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp
-from ac_common.timeline import SECOND_PLANT, Timeline, second_plant
-from ac_common.types import ReferenceSample
-from ac_controller.adcbc import AdaptiveController, ControlOutput
-from ac_controller.health import INVALID, ControllerHealth, node_values, step_level
-from ac_controller.inputs import InputBook, InputError, parse_reference, parse_state
+from ac_common.timeline import second_plant
+from ac_controller.adcbc import AdaptiveController
+from ac_controller.answering import (
+    Answer,
+    Answerer,
+    Decision,
+    HealthReport,
+    LogLine,
+    UseRealtimeInputs,
+)
+from ac_controller.health import ControllerHealth, step_level
+from ac_controller.inputs import InputError, parse_reference, parse_state
 from ac_controller.parameters import (
     CONTROLLER_SPECS,
     RUNTIME_TUNABLE,
@@ -81,6 +87,20 @@ def stamp_msg(stamp_ns: int) -> Time:
     return stamp
 
 
+def diagnostic_array(stamp: Time, level: int, name: str, message: str, values) -> DiagnosticArray:
+    """One status of the crane, stamped `stamp`."""
+    status = DiagnosticStatus(
+        level=bytes([level]),
+        name=name,
+        message=message,
+        hardware_id='crane',
+        values=[KeyValue(key=k, value=v) for k, v in values],
+    )
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp
+    return msg
+
+
 def start_law(params: ControllerParameters) -> AdaptiveController:
     try:
         return AdaptiveController(build_law(params))
@@ -95,12 +115,12 @@ class ControllerNode(Node):
         super().__init__(NODE_NAME, **with_sim_time_default(NODE_NAME, kwargs))
         values = declare_parameters(self, CONTROLLER_SPECS, user_overrides(NODE_NAME, kwargs))
         self.params = typed(ControllerParameters, values)
-        self._controller = start_law(self.params)
-        self.health = ControllerHealth(self.params.controller_type, self.params.margin_warning)
+        self.answerer = Answerer(
+            lambda: start_law(self.params),
+            ControllerHealth(self.params.controller_type, self.params.margin_warning),
+            lambda: self._info_sub.get_publisher_count() > 0,
+        )
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.inputs = InputBook()
-        self._timeline = Timeline()
-        self.second_plant: Optional[str] = None
         self._command_pub = self.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
         # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
         self._state_pub = stream_publisher(self, DiagnosticArray, CONTROLLER_STATE_TOPIC, LOOP_QOS)
@@ -108,7 +128,6 @@ class ControllerNode(Node):
             self, DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS
         )
         self._state_sub = self._reference_sub = None
-        self.realtime_inputs = False
         self._subscribe_inputs(LOOP_INPUT_QOS)
         # A new plant shows itself here first: look at the graph at once.  (Not on the input
         # subscriptions: they are replaced in realtime, and the EventsExecutor fails on the
@@ -128,7 +147,13 @@ class ControllerNode(Node):
         self.create_timer(GRAPH_CHECK_SEC, self._check_plants, clock=steady)
         self.create_timer(WALL_REPORT_SEC / 4, self._on_report_timer, clock=steady)
 
-    # Counts read by tests and tools (the state lives in `inputs` and `health`).
+    # State read by tests and tools (it lives in the answerer).
+    _controller = property(lambda self: self.answerer.controller)
+    _timeline = property(lambda self: self.answerer.timeline)
+    inputs = property(lambda self: self.answerer.inputs)
+    health = property(lambda self: self.answerer.health)
+    second_plant = property(lambda self: self.answerer.second_plant)
+    realtime_inputs = property(lambda self: self.answerer.realtime_inputs)
     steps = property(lambda self: self.health.steps)
     refused: Dict[str, int] = property(lambda self: self.health.refused)  # type: ignore[assignment]
     law_restarts = property(lambda self: self.health.law_restarts)
@@ -150,156 +175,78 @@ class ControllerNode(Node):
 
     # --- inputs ---------------------------------------------------------------------------
 
-    def _on_state(self, msg: JointState) -> None:
+    def _parse(self, what: str, parse, msg):
+        """`parse(msg)`, or None once the input is refused as invalid."""
         try:
-            stamp_ns, q, dq = parse_state(msg)
+            return parse(msg)
         except (InputError, JointNameError, ValueError) as exc:
-            self._refuse(INVALID, f'state: {exc}')
-            return
-        if self.second_plant is not None:
-            self._refuse(SECOND_PLANT, f'state stamped {stamp_ns} ns: {self.second_plant}')
-            return
-        if not self._admit(stamp_ns, 'state'):
-            return
-        take, conflict = self.inputs.state_conflict(stamp_ns, q, dq)
-        if conflict is not None:
-            if self.health.conflict(conflict):
-                self.get_logger().error(conflict)
-            self._log_rejection(conflict)
-        if not take:
-            return
-        info = self._timeline.info
-        self.inputs.count_skipped(stamp_ns, info.dt_ns if info is not None else None)
-        self.inputs.hold_state(stamp_ns, (q, dq))
-        self._try_answer(stamp_ns)
+            self._carry_out(self.answerer.invalid(f'{what}: {exc}'))
+            return None
+
+    def _on_state(self, msg: JointState) -> None:
+        parsed = self._parse('state', parse_state, msg)
+        if parsed is not None:
+            self._carry_out(self.answerer.on_state(*parsed))
 
     def _on_reference(self, msg: JointTrajectory) -> None:
-        try:
-            stamp_ns, sample = parse_reference(msg)
-        except (InputError, JointNameError, ValueError) as exc:
-            self._refuse(INVALID, f'reference: {exc}')
-            return
-        if self._admit(stamp_ns, 'reference') and not self.inputs.is_answered(stamp_ns):
-            self.inputs.hold_reference(stamp_ns, sample)
-            self._try_answer(stamp_ns)
+        parsed = self._parse('reference', parse_reference, msg)
+        if parsed is not None:
+            self._carry_out(self.answerer.on_reference(*parsed))
 
-    def _admit(self, stamp_ns: int, source: str) -> bool:
-        """Whether the input is on the plant's timeline; refusals are counted."""
-        verdict = self._timeline.admit(stamp_ns, source)
-        if not verdict.accepted:
-            self._refuse(verdict.cause, f'{source}: {verdict.why}')
-            return False
-        if verdict.reanchored:
-            self._reanchor(stamp_ns)
-        return True
+    # --- what the answerer decided --------------------------------------------------------
 
-    def _reanchor(self, stamp_ns: int) -> None:
-        """The plant's timeline is at `stamp_ns` now: forget inputs from before it."""
-        self.inputs.forget_before(stamp_ns)
-        last = self._controller.last_stamp_ns
-        if last is None or stamp_ns > last:
-            self.get_logger().warning(f'following the plant\'s timeline at {stamp_ns} ns again')
-            return
-        # The law cannot go back in time: start afresh, as a restarted controller does.
-        self._controller = start_law(self.params)
-        self.inputs.answered = None
-        self.health.law_restarts += 1
-        self.get_logger().warning(
-            f'the plant\'s timeline is at {stamp_ns} ns, before the last answered '
-            f'({last} ns): the law starts afresh from α̃(t0)'
-        )
+    def _carry_out(self, decision: Decision) -> None:
+        for item in decision.outputs:
+            if isinstance(item, LogLine):
+                self._log(item)
+            elif isinstance(item, Answer):
+                self._publish_answer(item)
+            elif isinstance(item, HealthReport):
+                self._publish_health(item)
+            elif isinstance(item, UseRealtimeInputs):
+                self._subscribe_inputs(REALTIME_INPUT_QOS)
+                self._shorten_histories()
 
-    def _refuse(self, cause: str, why: str) -> None:
-        self.health.refuse(cause, why)
-        self._log_rejection(why)
+    def _log(self, line: LogLine) -> None:
+        # rclpy keys a logger call site to one severity and one filter: a call per kind.
+        logger = self.get_logger()
+        if line.throttled:  # every rejection shares one throttle
+            logger.error(line.text, throttle_duration_sec=1.0)
+        elif line.severity == 'error':
+            logger.error(line.text)
+        elif line.severity == 'warning':
+            logger.warning(line.text)
+        else:
+            logger.info(line.text)
 
-    def _reject(self, why: str) -> None:
-        self.health.reject(why)
-        self._log_rejection(why)
-
-    def _log_rejection(self, why: str) -> None:
-        self.get_logger().error(f'rejected {why}', throttle_duration_sec=1.0)
-
-    # --- the step -------------------------------------------------------------------------
-
-    def _try_answer(self, stamp_ns: int) -> None:
-        if self._timeline.info is not None and self._timeline.info.mode == 'realtime':
-            self.inputs.drop_before(stamp_ns)  # the newest input wins
-        if self._awaiting_info():
-            return
-        if self.inputs.complete(stamp_ns):
-            self._answer(stamp_ns)
-
-    def _answer(self, stamp_ns: int) -> None:
-        q, dq, sample = self.inputs.take(stamp_ns)
-        last = self._controller.last_stamp_ns
-        if last is not None and stamp_ns <= last:
-            return  # evaluated already (the law gave a non-finite effort there)
-        self._step(stamp_ns, q, dq, sample)
-
-    def _awaiting_info(self) -> bool:
-        """A plant info publisher is in the graph, its message not yet here: hold the answer."""
-        return self._timeline.info is None and self._info_sub.get_publisher_count() > 0
-
-    def _step(self, stamp_ns: int, q, dq, sample: ReferenceSample) -> None:
-        out = self._controller.update(stamp_ns, q, dq, sample)
-        alpha = self._controller.alpha  # the α̃ this step used
-        self._timeline.advance(stamp_ns)
-        self.inputs.answered = (stamp_ns, q, dq)
-        if not all(math.isfinite(u) for u in out.effort):
-            # Never publish NaN: the plant keeps waiting and /diagnostics says why.
-            self._reject(f'the law gave a non-finite effort {out.effort!r} at {stamp_ns} ns')
-            return
-        header_stamp = stamp_msg(stamp_ns)
+    def _publish_answer(self, answer: Answer) -> None:
+        header_stamp = stamp_msg(answer.stamp_ns)
         command = JointState()
         command.header.stamp = header_stamp
         command.name = list(JOINT_NAMES)
-        command.position = list(q)  # the state answered: the plant applies it to that state only
-        command.velocity = list(dq)
-        command.effort = list(out.effort)
+        command.position = list(answer.q)  # the plant applies the effort to this state only
+        command.velocity = list(answer.dq)
+        command.effort = list(answer.out.effort)
         self._command_pub.publish(command)
-        self._publish_state(header_stamp, out, alpha)
-        for level, line in self.health.track(stamp_ns, out):
-            getattr(self.get_logger(), level)(line)
-        if self.health.report_due(stamp_ns):
-            self._publish_health(stamp_ns)
+        self._publish_state(header_stamp, answer.out, answer.alpha)
 
-    def _publish_state(self, stamp, out: ControlOutput, alpha) -> None:
-        status = DiagnosticStatus(
-            level=bytes([step_level(out, self.params.margin_warning)]),
-            name=CONTROLLER_STATE_STATUS,
-            message=self.params.controller_type,
-            hardware_id='crane',
-            values=[KeyValue(key=k, value=v) for k, v in state_values(out, alpha)],
+    def _publish_state(self, stamp, out, alpha) -> None:
+        self._state_pub.publish(
+            diagnostic_array(
+                stamp,
+                step_level(out, self.params.margin_warning),
+                CONTROLLER_STATE_STATUS,
+                self.params.controller_type,
+                state_values(out, alpha),
+            )
         )
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = stamp
-        self._state_pub.publish(msg)
 
     # --- the plant: its info, a second one ----------------------------------------------------
 
     def _on_plant_info(self, msg: DiagnosticArray) -> None:
-        try:
-            info = plant_info_from(msg)
-        except ValueError as exc:
-            self._refuse(INVALID, f'plant info: {exc}')
-            return
-        if info == self._timeline.info:
-            return
-        self._timeline.info = info
-        self.get_logger().info(
-            f'following the plant\'s timeline: {info.mode}, dt = {info.dt_ns} ns, '
-            f'last stamp {info.final_ns} ns'
-        )
-        if info.mode == 'realtime' and not self.realtime_inputs:
-            self.realtime_inputs = True
-            self._subscribe_inputs(REALTIME_INPUT_QOS)
-            self._shorten_histories()
-        # Drop what is off the plant's grid, answer the newest complete pair.
-        self.inputs.forget_where(lambda s: self._timeline.refusal(s) is not None)
-        newest = self.inputs.newest_complete()
-        if newest is not None:
-            self._answer(newest)
+        info = self._parse('plant info', plant_info_from, msg)
+        if info is not None:
+            self._carry_out(self.answerer.on_plant_info(info))
 
     def _shorten_histories(self) -> None:
         """Realtime: keep at most REALTIME_STREAM_DEPTH samples per stream.
@@ -318,65 +265,26 @@ class ControllerNode(Node):
         """Refuse states while more than one endpoint publishes a plant topic."""
         if not self.context.ok():
             return
-        why = second_plant(publisher_endpoints(self, PLANT_TOPICS))
-        if why == self.second_plant:
-            return
-        self.second_plant = why
-        if why is not None:
-            self.get_logger().error(f'{why}; states are refused until one remains')
-            self.inputs.states.clear()
-        else:
-            self.get_logger().info('one plant on the domain again: states are accepted')
-        self._publish_health(self._report_stamp(), reset=False)
+        self._carry_out(
+            self.answerer.plants_checked(second_plant(publisher_endpoints(self, PLANT_TOPICS)))
+        )
 
     # --- /diagnostics -----------------------------------------------------------------------
-
-    def _report_stamp(self) -> int:
-        return self._timeline.anchor if self._timeline.anchor is not None else 0
 
     def _on_report_timer(self) -> None:
         # The simulated-second reports stop with the loop: say on the wall clock why it stopped.
         if time.monotonic() - self._last_report_wall < WALL_REPORT_SEC:
             return
-        if self.health.has_news(self.second_plant):
-            self._publish_health(self._report_stamp(), reset=False)
+        self._carry_out(self.answerer.wall_report())
 
-    def _publish_health(self, stamp_ns: int, reset: bool = True) -> None:
-        """Publish the summary since the last simulated-second report.
-
-        With `reset` False (a wall-clock report, a change of the plant count) its counts
-        are kept for that report.
-        """
-        alpha_report = (
-            self._controller.take_alpha_report()
-        )  # α̃ held positive since the last report
-        if alpha_report is not None:
-            self.get_logger().error(alpha_report)
-        level, message = self.health.summary(self.second_plant, alpha_report)
-        info = self._timeline.info
-        values = list(self.health.values(self._controller.floor_steps)) + list(
-            node_values(
-                self.inputs.superseded,
-                self.inputs.skipped,
-                self.health.law_restarts,
-                info.mode if info is not None else 'unknown',
-                self.realtime_inputs,
-                self.second_plant,
+    def _publish_health(self, report: HealthReport) -> None:
+        name = f'{self.get_name()}: {self.params.controller_type}'
+        self._diag_pub.publish(
+            diagnostic_array(
+                stamp_msg(report.stamp_ns), report.level, name, report.message, report.values
             )
         )
-        status = DiagnosticStatus(
-            level=bytes([level]),
-            name=f'{self.get_name()}: {self.params.controller_type}',
-            message=message,
-            hardware_id='crane',
-            values=[KeyValue(key=k, value=v) for k, v in values],
-        )
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = stamp_msg(stamp_ns)
-        self._diag_pub.publish(msg)
         self._last_report_wall = time.monotonic()
-        if reset:
-            self.health.reset()
 
     # --- runtime parameters ---------------------------------------------------------------
 

@@ -1,0 +1,266 @@
+"""The controller's decisions: which inputs count, when to answer, what to report.
+
+No ROS import.  The node feeds it parsed inputs, the plant info, the result of the
+second-plant check and asks for reports; it carries out what comes back (`Decision`):
+publish these answers and reports, write these log lines, switch the inputs to realtime.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, List, NamedTuple, Optional, Tuple
+
+from ac_common.timeline import SECOND_PLANT, PlantInfo, Timeline
+from ac_common.types import ReferenceSample, Vector2, Vector3
+from ac_controller.adcbc import AdaptiveController, ControlOutput
+from ac_controller.health import INVALID, ControllerHealth, node_values
+from ac_controller.inputs import InputBook
+
+
+class LogLine(NamedTuple):
+    severity: str  # 'info', 'warning', 'error'
+    text: str
+    throttled: bool = False  # a rejection (an error): one line a second for all of them
+
+
+@dataclass(frozen=True)
+class Answer:
+    """One evaluated step to publish on /ac/effort_command and /ac/controller_state."""
+
+    stamp_ns: int
+    q: Vector2  # the state answered: the plant applies the effort to that state only
+    dq: Vector2
+    out: ControlOutput
+    alpha: Vector3  # the α̃ this step used
+
+
+@dataclass(frozen=True)
+class HealthReport:
+    """The /diagnostics summary (levels are DiagnosticStatus's)."""
+
+    stamp_ns: int
+    level: int
+    message: str
+    values: Tuple[Tuple[str, str], ...]
+
+
+@dataclass(frozen=True)
+class UseRealtimeInputs:
+    """Resubscribe the inputs with the realtime QoS and shorten the output histories."""
+
+
+@dataclass
+class Decision:
+    """What the node must do after an event, in order."""
+
+    outputs: List[Any] = field(default_factory=list)  # LogLine, Answer, HealthReport, ...
+
+
+class Answerer:
+    """Admits inputs on the plant's timeline and answers each complete pair once.
+
+    `new_law` builds the law afresh (at start and after the plant's timeline went back);
+    `info_published` says whether a plant info publisher is in the graph.
+    """
+
+    def __init__(
+        self,
+        new_law: Callable[[], AdaptiveController],
+        health: ControllerHealth,
+        info_published: Callable[[], bool],
+    ) -> None:
+        self._new_law = new_law
+        self._info_published = info_published
+        self.controller = new_law()
+        self.health = health
+        self.inputs = InputBook()
+        self.timeline = Timeline()
+        self.second_plant: Optional[str] = None
+        self.realtime_inputs = False
+        self._out = Decision()
+
+    def _drain(self) -> Decision:
+        out, self._out = self._out, Decision()
+        return out
+
+    def _log(self, severity: str, text: str, throttled: bool = False) -> None:
+        self._out.outputs.append(LogLine(severity, text, throttled))
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def invalid(self, why: str) -> Decision:
+        """An input that could not be parsed."""
+        self._refuse(INVALID, why)
+        return self._drain()
+
+    def on_state(self, stamp_ns: int, q: Vector2, dq: Vector2) -> Decision:
+        if self.second_plant is not None:
+            self._refuse(SECOND_PLANT, f'state stamped {stamp_ns} ns: {self.second_plant}')
+        elif self._admit(stamp_ns, 'state'):
+            self._take_state(stamp_ns, q, dq)
+        return self._drain()
+
+    def _take_state(self, stamp_ns: int, q: Vector2, dq: Vector2) -> None:
+        take, conflict = self.inputs.state_conflict(stamp_ns, q, dq)
+        if conflict is not None:
+            if self.health.conflict(conflict):
+                self._log('error', conflict)
+            self._log_rejection(conflict)
+        if not take:
+            return
+        info = self.timeline.info
+        self.inputs.count_skipped(stamp_ns, info.dt_ns if info is not None else None)
+        self.inputs.hold_state(stamp_ns, (q, dq))
+        self._try_answer(stamp_ns)
+
+    def on_reference(self, stamp_ns: int, sample: ReferenceSample) -> Decision:
+        if self._admit(stamp_ns, 'reference') and not self.inputs.is_answered(stamp_ns):
+            self.inputs.hold_reference(stamp_ns, sample)
+            self._try_answer(stamp_ns)
+        return self._drain()
+
+    def _admit(self, stamp_ns: int, source: str) -> bool:
+        """Whether the input is on the plant's timeline; refusals are counted."""
+        verdict = self.timeline.admit(stamp_ns, source)
+        if not verdict.accepted:
+            self._refuse(verdict.cause, f'{source}: {verdict.why}')
+            return False
+        if verdict.reanchored:
+            self._reanchor(stamp_ns)
+        return True
+
+    def _reanchor(self, stamp_ns: int) -> None:
+        """The plant's timeline is at `stamp_ns` now: forget inputs from before it."""
+        self.inputs.forget_before(stamp_ns)
+        last = self.controller.last_stamp_ns
+        if last is None or stamp_ns > last:
+            self._log('warning', f'following the plant\'s timeline at {stamp_ns} ns again')
+            return
+        # The law cannot go back in time: start afresh, as a restarted controller does.
+        self.controller = self._new_law()
+        self.inputs.answered = None
+        self.health.law_restarts += 1
+        self._log(
+            'warning',
+            f'the plant\'s timeline is at {stamp_ns} ns, before the last answered '
+            f'({last} ns): the law starts afresh from α̃(t0)',
+        )
+
+    def _refuse(self, cause: str, why: str) -> None:
+        self.health.refuse(cause, why)
+        self._log_rejection(why)
+
+    def _reject(self, why: str) -> None:
+        self.health.reject(why)
+        self._log_rejection(why)
+
+    def _log_rejection(self, why: str) -> None:
+        self._log('error', f'rejected {why}', throttled=True)
+
+    # --- the step -------------------------------------------------------------------------
+
+    def _try_answer(self, stamp_ns: int) -> None:
+        if self.timeline.info is not None and self.timeline.info.mode == 'realtime':
+            self.inputs.drop_before(stamp_ns)  # the newest input wins
+        if self._awaiting_info():
+            return
+        if self.inputs.complete(stamp_ns):
+            self._answer(stamp_ns)
+
+    def _answer(self, stamp_ns: int) -> None:
+        q, dq, sample = self.inputs.take(stamp_ns)
+        last = self.controller.last_stamp_ns
+        if last is not None and stamp_ns <= last:
+            return  # evaluated already (the law gave a non-finite effort there)
+        self._step(stamp_ns, q, dq, sample)
+
+    def _awaiting_info(self) -> bool:
+        """A plant info publisher is in the graph, its message not yet here: hold the answer."""
+        return self.timeline.info is None and self._info_published()
+
+    def _step(self, stamp_ns: int, q: Vector2, dq: Vector2, sample: ReferenceSample) -> None:
+        out = self.controller.update(stamp_ns, q, dq, sample)
+        alpha = self.controller.alpha  # the α̃ this step used
+        self.timeline.advance(stamp_ns)
+        self.inputs.answered = (stamp_ns, q, dq)
+        if not all(math.isfinite(u) for u in out.effort):
+            # Never publish NaN: the plant keeps waiting and /diagnostics says why.
+            self._reject(f'the law gave a non-finite effort {out.effort!r} at {stamp_ns} ns')
+            return
+        self._out.outputs.append(Answer(stamp_ns, q, dq, out, alpha))
+        for level, line in self.health.track(stamp_ns, out):
+            self._log(level, line)
+        if self.health.report_due(stamp_ns):
+            self._report(stamp_ns, reset=True)
+
+    # --- the plant: its info, a second one ----------------------------------------------------
+
+    def on_plant_info(self, info: PlantInfo) -> Decision:
+        if info == self.timeline.info:
+            return self._drain()
+        self.timeline.info = info
+        self._log(
+            'info',
+            f'following the plant\'s timeline: {info.mode}, dt = {info.dt_ns} ns, '
+            f'last stamp {info.final_ns} ns',
+        )
+        if info.mode == 'realtime' and not self.realtime_inputs:
+            self.realtime_inputs = True
+            self._out.outputs.append(UseRealtimeInputs())
+        # Drop what is off the plant's grid, answer the newest complete pair.
+        self.inputs.forget_where(lambda s: self.timeline.refusal(s) is not None)
+        newest = self.inputs.newest_complete()
+        if newest is not None:
+            self._answer(newest)
+        return self._drain()
+
+    def plants_checked(self, why: Optional[str]) -> Decision:
+        """`why` there is a second plant (None: one plant); states are refused while there is."""
+        if why == self.second_plant:
+            return self._drain()
+        self.second_plant = why
+        if why is not None:
+            self._log('error', f'{why}; states are refused until one remains')
+            self.inputs.states.clear()
+        else:
+            self._log('info', 'one plant on the domain again: states are accepted')
+        self._report(self.report_stamp, reset=False)
+        return self._drain()
+
+    # --- /diagnostics -----------------------------------------------------------------------
+
+    @property
+    def report_stamp(self) -> int:
+        return self.timeline.anchor if self.timeline.anchor is not None else 0
+
+    def wall_report(self) -> Decision:
+        """No simulated second passes: a report when there is something to say."""
+        if self.health.has_news(self.second_plant):
+            self._report(self.report_stamp, reset=False)
+        return self._drain()
+
+    def _report(self, stamp_ns: int, reset: bool) -> None:
+        """The summary since the last simulated-second report.
+
+        With `reset` False (a wall-clock report, a change of the plant count) its counts
+        are kept for that report.
+        """
+        alpha_report = self.controller.take_alpha_report()  # α̃ held positive since the last
+        if alpha_report is not None:
+            self._log('error', alpha_report)
+        level, message = self.health.summary(self.second_plant, alpha_report)
+        info = self.timeline.info
+        values = list(self.health.values(self.controller.floor_steps)) + list(
+            node_values(
+                self.inputs.superseded,
+                self.inputs.skipped,
+                self.health.law_restarts,
+                info.mode if info is not None else 'unknown',
+                self.realtime_inputs,
+                self.second_plant,
+            )
+        )
+        self._out.outputs.append(HealthReport(stamp_ns, level, message, tuple(values)))
+        if reset:
+            self.health.reset()

@@ -1,0 +1,155 @@
+"""The controller's ROS-free decisions (`Answerer`): no DDS, plain values in, decisions out."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ac_common.parameter_spec import resolve
+from ac_common.timeline import OFF_TIMELINE, SECOND_PLANT, STALE, PlantInfo
+from ac_controller.adcbc import AdaptiveController
+from ac_controller.answering import Answer, Answerer, HealthReport, LogLine, UseRealtimeInputs
+from ac_controller.health import ControllerHealth
+from ac_controller.parameters import CONTROLLER_SPECS, build_law
+from ac_trajectory.cycloid import CycloidTrajectory
+
+DT = 10_000_000  # 10 ms
+LOCKSTEP = PlantInfo(DT, 100, 'lockstep', 500_000_000)
+REALTIME = PlantInfo(DT, 100, 'realtime', 100_000_000)  # window: 10 steps past the anchor
+TRAJECTORY = CycloidTrajectory()
+Q = (math.radians(5.0), math.radians(120.0))
+DQ = (0.0, 0.0)
+VALUES = resolve(CONTROLLER_SPECS, {})
+
+
+def new_law() -> AdaptiveController:
+    return AdaptiveController(build_law(VALUES))
+
+
+def answerer(info=None, law=new_law, info_published=False) -> Answerer:
+    health = ControllerHealth(VALUES['controller_type'], VALUES['margin_warning'])
+    a = Answerer(law, health, lambda: info_published)
+    if info is not None:
+        a.on_plant_info(info)
+    return a
+
+
+def ref(stamp_ns):
+    return TRAJECTORY.sample(stamp_ns / 1e9)
+
+
+def answers(decision):
+    return [o for o in decision.outputs if isinstance(o, Answer)]
+
+
+def logs(decision):
+    return [o for o in decision.outputs if isinstance(o, LogLine)]
+
+
+def step(a: Answerer, stamp_ns, q=Q, dq=DQ):
+    """A state, then its reference: the answers both decisions gave."""
+    return answers(a.on_state(stamp_ns, q, dq)) + answers(a.on_reference(stamp_ns, ref(stamp_ns)))
+
+
+def test_each_complete_pair_on_the_timeline_is_answered_once_with_the_state_it_answers():
+    a = answerer(LOCKSTEP)
+    assert answers(a.on_reference(0, ref(0))) == []  # the state is its partner: wait
+    (first,) = answers(a.on_state(0, Q, DQ))
+    assert (first.stamp_ns, first.q, first.dq) == (0, Q, DQ)
+    assert all(math.isfinite(u) for u in first.out.effort)
+    (second,) = step(a, DT, (Q[0] + 1e-4, Q[1]))
+    assert second.stamp_ns == DT and second.q == (Q[0] + 1e-4, Q[1])
+    assert a.health.steps == 2 and a.timeline.anchor == DT
+
+
+def test_the_plant_re_sending_an_answered_state_is_ignored_quietly():
+    a = answerer(LOCKSTEP)
+    assert len(step(a, 0)) == 1
+    again = a.on_state(0, Q, DQ)
+    assert again.outputs == []
+    assert a.on_reference(0, ref(0)).outputs == []
+    assert sum(a.health.refused.values()) == 0 and a.health.steps == 1
+
+
+def test_a_stray_stamp_is_refused_and_the_timeline_carries_on():
+    a = answerer(LOCKSTEP)
+    step(a, 0)
+    stray = a.on_state(5 * DT, Q, DQ)  # beyond anchor + dt in lockstep
+    assert answers(stray) == [] and a.health.refused[OFF_TIMELINE] == 1
+    (line,) = logs(stray)
+    assert line.severity == 'error' and line.throttled
+    assert line.text.startswith('rejected state: stamp 50000000 ns is off the plant')
+    assert [x.stamp_ns for x in step(a, DT)] == [DT]
+
+
+def test_a_repeated_earlier_stamp_takes_the_timeline_and_restarts_the_law():
+    a = answerer(LOCKSTEP)
+    (first,) = step(a, 0)
+    for k in (1, 2):
+        step(a, k * DT)
+    # The plant restarted: it re-sends its state 0 until answered.
+    assert answers(a.on_state(0, Q, DQ)) == [] and a.health.refused[STALE] == 1
+    taken = a.on_state(0, Q, DQ)
+    assert a.health.law_restarts == 1 and a.timeline.anchor == 0
+    assert any('the law starts afresh from α̃(t0)' in line.text for line in logs(taken))
+    (restarted,) = answers(a.on_reference(0, ref(0)))
+    # A fresh law on the same inputs is the same function of them as the first one.
+    assert restarted.out.effort == first.out.effort and restarted.alpha == first.alpha
+
+
+def test_a_second_plant_refuses_states_until_one_remains():
+    a = answerer(LOCKSTEP)
+    a.on_state(0, Q, DQ)  # held, waiting for its reference
+    why = 'a second plant: 2 publishers on /clock: /a (gid 01), /b (gid 02)'
+    found = a.plants_checked(why)
+    assert a.second_plant == why and a.inputs.states == {}
+    assert LogLine('error', f'{why}; states are refused until one remains') in found.outputs
+    assert any(isinstance(o, HealthReport) for o in found.outputs)
+    assert a.plants_checked(why).outputs == []  # no change: nothing to say
+    assert step(a, 0) == [] and a.health.refused[SECOND_PLANT] == 1
+    gone = a.plants_checked(None)
+    assert LogLine('info', 'one plant on the domain again: states are accepted') in gone.outputs
+    assert [x.stamp_ns for x in step(a, 0)] == [0]
+
+
+def test_realtime_switches_the_inputs_once_and_the_newest_state_wins():
+    a = answerer()
+    switched = a.on_plant_info(REALTIME)
+    assert sum(isinstance(o, UseRealtimeInputs) for o in switched.outputs) == 1
+    assert a.realtime_inputs and a.on_plant_info(REALTIME).outputs == []
+    step(a, 0)
+    for k in (1, 2, 3):  # the references lag: only the newest state is kept
+        assert answers(a.on_state(k * DT, Q, DQ)) == []
+    assert a.inputs.superseded == 2 and list(a.inputs.states) == [3 * DT]
+    assert [x.stamp_ns for x in answers(a.on_reference(3 * DT, ref(3 * DT)))] == [3 * DT]
+    assert answers(a.on_reference(DT, ref(DT))) == [] and a.health.refused[STALE] == 1
+    step(a, 5 * DT)  # 4·dt never arrived
+    assert a.inputs.skipped == 1
+
+
+def test_the_answer_waits_for_the_plant_info_while_its_publisher_is_there():
+    a = answerer(info_published=True)
+    assert step(a, 0) == []
+    (late,) = answers(a.on_plant_info(LOCKSTEP))
+    assert late.stamp_ns == 0
+
+
+def test_a_non_finite_effort_is_refused_and_never_published():
+    def nan_law():
+        law = new_law()
+        update = law.update
+
+        def broken(*args):
+            return dataclasses.replace(update(*args), effort=(math.nan, 0.0))
+
+        law.update = broken
+        return law
+
+    a = answerer(LOCKSTEP, law=nan_law)
+    a.on_state(0, Q, DQ)
+    refused = a.on_reference(0, ref(0))
+    assert answers(refused) == [] and a.health.steps == 0
+    (line,) = logs(refused)
+    assert 'the law gave a non-finite effort (nan, 0.0) at 0 ns' in line.text
+    assert a.health.rejected_since_report == 1
+    assert step(a, 0) == []  # re-sent inputs: evaluated already, still nothing to publish
