@@ -17,12 +17,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from typing import Dict, List
 
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from node_processes import start, stop
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -45,29 +45,6 @@ from ac_sim.sim_node import DIAGNOSTICS_STATUS
 pytestmark = pytest.mark.ros
 
 DAMPING = (6e6, 1.1e5)
-
-
-def start(log_dir, module: str, *params: str) -> subprocess.Popen:
-    """`python -m module --ros-args -p …` with its output in a file (a pipe could fill up)."""
-    args = [sys.executable, '-m', module, '--ros-args']
-    for p in params:
-        args += ['-p', p]
-    log = open(log_dir / f'{module}.{time.monotonic_ns()}.log', 'w')
-    proc = subprocess.Popen(args, env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT)
-    proc.log_path = log.name
-    log.close()
-    return proc
-
-
-def stop(proc: subprocess.Popen) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
 
 
 class Observer:
