@@ -24,7 +24,15 @@ setup(
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'analysis': ['matplotlib', 'mcap', 'mcap-ros2-support', 'zstandard'],
-        'test': ['pytest', 'rosbags', 'colcon-common-extensions'],
+        'test': [
+            'pytest',
+            'rosbags',
+            'colcon-common-extensions',
+            'hypothesis',
+            'import-linter',
+            'ruff',
+            'mypy',
+        ],
     },
     zip_safe=True,
     maintainer='ac_adcbc developers',
