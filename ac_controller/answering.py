@@ -36,6 +36,13 @@ class Answer:
 
 
 @dataclass(frozen=True)
+class CommandAgain:
+    """Publish the command of `answer` again (its state came again: the plant waits for it)."""
+
+    answer: Answer
+
+
+@dataclass(frozen=True)
 class HealthReport:
     """The /diagnostics summary (levels are DiagnosticStatus's)."""
 
@@ -78,6 +85,7 @@ class Answerer:
         self.timeline = Timeline()
         self.second_plant: Optional[str] = None
         self.realtime_inputs = False
+        self._last_answer: Optional[Answer] = None
         self._out = Decision()
 
     def _drain(self) -> Decision:
@@ -108,11 +116,20 @@ class Answerer:
                 self._log('error', conflict)
             self._log_rejection(conflict)
         if not take:
+            if conflict is None:
+                self._answer_again(stamp_ns)
             return
         info = self.timeline.info
         self.inputs.count_skipped(stamp_ns, info.dt_ns if info is not None else None)
         self.inputs.hold_state(stamp_ns, (q, dq))
         self._try_answer(stamp_ns)
+
+    def _answer_again(self, stamp_ns: int) -> None:
+        """The answered state again: the plant sends it again only when no command came."""
+        last = self._last_answer
+        if last is not None and last.stamp_ns == stamp_ns:
+            self.health.answers_resent += 1
+            self._out.outputs.append(CommandAgain(last))
 
     def on_reference(self, stamp_ns: int, sample: ReferenceSample) -> Decision:
         if self._admit(stamp_ns, 'reference') and not self.inputs.is_answered(stamp_ns):
@@ -188,7 +205,8 @@ class Answerer:
             # Never publish NaN: the plant keeps waiting and /diagnostics says why.
             self._reject(f'the law gave a non-finite effort {out.effort!r} at {stamp_ns} ns')
             return
-        self._out.outputs.append(Answer(stamp_ns, q, dq, out, alpha))
+        self._last_answer = Answer(stamp_ns, q, dq, out, alpha)
+        self._out.outputs.append(self._last_answer)
         for level, line in self.health.track(stamp_ns, out):
             self._log(level, line)
         if self.health.report_due(stamp_ns):
@@ -256,6 +274,7 @@ class Answerer:
                 self.inputs.superseded,
                 self.inputs.skipped,
                 self.health.law_restarts,
+                self.health.answers_resent,
                 info.mode if info is not None else 'unknown',
                 self.realtime_inputs,
                 self.second_plant,

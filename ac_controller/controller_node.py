@@ -57,6 +57,7 @@ from ac_controller.adcbc import AdaptiveController
 from ac_controller.answering import (
     Answer,
     Answerer,
+    CommandAgain,
     Decision,
     HealthReport,
     LogLine,
@@ -157,6 +158,7 @@ class ControllerNode(Node):
     steps = property(lambda self: self.health.steps)
     refused: Dict[str, int] = property(lambda self: self.health.refused)  # type: ignore[assignment]
     law_restarts = property(lambda self: self.health.law_restarts)
+    answers_resent = property(lambda self: self.health.answers_resent)
     states_superseded = property(lambda self: self.inputs.superseded)
     states_skipped = property(lambda self: self.inputs.skipped)
     _newest_state_received = property(lambda self: self.inputs.newest_state)
@@ -201,6 +203,8 @@ class ControllerNode(Node):
                 self._log(item)
             elif isinstance(item, Answer):
                 self._publish_answer(item)
+            elif isinstance(item, CommandAgain):
+                self._publish_command(item.answer)
             elif isinstance(item, HealthReport):
                 self._publish_health(item)
             elif isinstance(item, UseRealtimeInputs):
@@ -220,15 +224,17 @@ class ControllerNode(Node):
             logger.info(line.text)
 
     def _publish_answer(self, answer: Answer) -> None:
-        header_stamp = stamp_msg(answer.stamp_ns)
+        self._publish_command(answer)
+        self._publish_state(stamp_msg(answer.stamp_ns), answer.out, answer.alpha)
+
+    def _publish_command(self, answer: Answer) -> None:
         command = JointState()
-        command.header.stamp = header_stamp
+        command.header.stamp = stamp_msg(answer.stamp_ns)
         command.name = list(JOINT_NAMES)
         command.position = list(answer.q)  # the plant applies the effort to this state only
         command.velocity = list(answer.dq)
         command.effort = list(answer.out.effort)
         self._command_pub.publish(command)
-        self._publish_state(header_stamp, answer.out, answer.alpha)
 
     def _publish_state(self, stamp, out, alpha) -> None:
         self._state_pub.publish(

@@ -55,6 +55,7 @@ class ControllerHealth:
         self.steps = 0
         self.refused: Dict[str, int] = {c: 0 for c in REFUSAL_CAUSES}
         self.law_restarts = 0
+        self.answers_resent = 0  # the plant sent an answered state again: its command was lost
         self.rejected_since_report = 0
         self.last_rejection = ''
         self.state_conflict_event: Optional[str] = None
@@ -182,6 +183,7 @@ def node_values(
     superseded: int,
     skipped: int,
     law_restarts: int,
+    answers_resent: int,
     mode: str,
     realtime_inputs: bool,
     second_plant: Optional[str],
@@ -191,6 +193,7 @@ def node_values(
         ('states_superseded', str(superseded)),
         ('states_skipped', str(skipped)),
         ('law_restarts', str(law_restarts)),
+        ('answers_resent', str(answers_resent)),
         ('mode', mode),
         ('realtime_inputs', str(realtime_inputs).lower()),
         ('second_plant', second_plant or ''),

@@ -78,7 +78,8 @@ class InputBook:
         """(take it, why it conflicts): a second, different state for a stamp held or answered.
 
         The same state again is the plant re-sending the one it waits on: taken while
-        held, ignored quietly once answered.  A conflicting held state is dropped.
+        held; once answered, not taken (the answerer sends its command again).  A
+        conflicting held state is dropped.
         """
         answered = self.is_answered(stamp_ns)
         held = self.answered[1:] if answered and self.answered else self.states.get(stamp_ns)

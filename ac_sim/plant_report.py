@@ -143,6 +143,8 @@ def plant_report(sup: 'PlantSupervisor', now_ns: int) -> Report:
     values += [(f'rejected_{k}', str(n)) for k, n in c.rejected_by_reason.items()]
     values += [
         ('last_rejection', c.last_rejection),
+        ('states_resent', str(c.resent_states)),
+        ('commands_repeated', str(c.repeated_commands)),
         ('watchdog', watchdog),
         ('watchdog_engagements', str(c.watchdog_engagements)),
         ('safe_effort_steps', str(c.safe_effort_steps)),

@@ -203,6 +203,7 @@ class CraneSimNode(Node):
     rejected_commands = _delegated('counters.rejected_commands')
     rejected_by_reason = _delegated('counters.rejected_by_reason')
     resent_states = _delegated('counters.resent_states')
+    repeated_commands = _delegated('counters.repeated_commands')
     watchdog_engagements = _delegated('counters.watchdog_engagements')
     safe_effort_steps = _delegated('counters.safe_effort_steps')
     saturated_steps = _delegated('counters.saturated_steps')

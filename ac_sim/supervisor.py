@@ -110,6 +110,7 @@ class Counters:
     )
     last_rejection: str = ''
     resent_states: int = 0
+    repeated_commands: int = 0  # the applied command again, after its state was re-sent
     watchdog_engagements: int = 0
     safe_effort_steps: int = 0
     saturated_steps: int = 0
@@ -187,12 +188,15 @@ class PublishedStates:
         self.pending_since_ns = 0  # when it first went out (a re-send keeps it)
         self.published_at_ns = 0  # when it last went out
         self.matched_since = False  # a subscriber matched since then
+        self.resent_stamp: Optional[int] = None  # the newest state that went out twice
 
     def add(self, stamp_ns: int, state: FullState, now_ns: int) -> None:
         self.matched_since = False
         self.published_at_ns = now_ns
         if stamp_ns != self.pending_stamp:
             self.pending_stamp, self.pending_since_ns = stamp_ns, now_ns
+        else:
+            self.resent_stamp = stamp_ns
         if self.realtime:  # those within command_timeout
             oldest = stamp_ns - self.keep_ns
             for old in [k for k in self.wall_ns if k < oldest]:
@@ -237,6 +241,7 @@ class PlantSupervisor:
         self.wall_clock = False  # realtime, after state 0's command: steps follow the wall clock
         self.watchdog_engaged = False
         self.kept = KeptCommands()
+        self.applied: Optional[Tuple[int, Vector2]] = None  # (stamp, effort) accepted last
         self._last_effort: Vector2 = (0.0, 0.0)
         self.reports = LockstepReports(now_ns)
         self._out = Decision()
@@ -394,8 +399,15 @@ class PlantSupervisor:
                 f'(q, q̇ = {list(answered)!r}): another plant\'s',
             )
             return self._drain()
+        if self._repeats_applied(stamp_ns, u):
+            self.counters.repeated_commands += 1  # the controller answered the re-send too
+            return self._drain()
         self._route(stamp_ns, u, now_ns)
         return self._drain()
+
+    def _repeats_applied(self, stamp_ns: int, u: Vector2) -> bool:
+        """The command applied last, again, for a state this plant sent twice: not a conflict."""
+        return self.published.resent_stamp == stamp_ns and self.applied == (stamp_ns, u)
 
     def _route(self, stamp_ns: int, u: Vector2, now_ns: int) -> None:
         if self.wall_clock:
@@ -431,6 +443,7 @@ class PlantSupervisor:
             self.window.latency.append((now_ns - published) / 1e3)
         self.window.accepted += 1
         self.hold.stamp_ns = stamp_ns
+        self.applied = (stamp_ns, u)
         if not self.realtime:
             self._advance(u, now_ns)
             return

@@ -8,7 +8,14 @@ import math
 from ac_common.parameter_spec import resolve
 from ac_common.timeline import OFF_TIMELINE, SECOND_PLANT, STALE, PlantInfo
 from ac_controller.adcbc import AdaptiveController
-from ac_controller.answering import Answer, Answerer, HealthReport, LogLine, UseRealtimeInputs
+from ac_controller.answering import (
+    Answer,
+    Answerer,
+    CommandAgain,
+    HealthReport,
+    LogLine,
+    UseRealtimeInputs,
+)
 from ac_controller.health import ControllerHealth
 from ac_controller.parameters import CONTROLLER_SPECS, build_law
 from ac_trajectory.cycloid import CycloidTrajectory
@@ -62,13 +69,19 @@ def test_each_complete_pair_on_the_timeline_is_answered_once_with_the_state_it_a
     assert a.health.steps == 2 and a.timeline.anchor == DT
 
 
-def test_the_plant_re_sending_an_answered_state_is_ignored_quietly():
+def test_the_plant_re_sending_an_answered_state_gets_the_same_command_again():
+    """The plant re-sends a state only when no command came: the first one was lost."""
     a = answerer(LOCKSTEP)
-    assert len(step(a, 0)) == 1
+    (first,) = step(a, 0)
     again = a.on_state(0, Q, DQ)
-    assert again.outputs == []
-    assert a.on_reference(0, ref(0)).outputs == []
+    assert again.outputs == [CommandAgain(first)]
+    assert a.on_reference(0, ref(0)).outputs == []  # the reference again: nothing new to say
     assert sum(a.health.refused.values()) == 0 and a.health.steps == 1
+    assert a.health.answers_resent == 1
+    # A different state for the answered stamp is a second plant's: refused, never answered.
+    other = a.on_state(0, (Q[0] + 0.1, Q[1]), DQ)
+    assert not any(isinstance(o, (Answer, CommandAgain)) for o in other.outputs)
+    assert a.health.answers_resent == 1
 
 
 def test_a_stray_stamp_is_refused_and_the_timeline_carries_on():

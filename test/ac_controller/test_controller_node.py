@@ -119,7 +119,7 @@ def test_bad_state_gives_no_command(rig, executor, spin, bad_state):
     assert all(math.isfinite(u) for u in harness.commands[0].effort)
 
 
-def test_out_of_order_state_is_ignored(rig, executor, spin):
+def test_a_repeated_state_is_answered_again_and_an_older_one_refused(rig, executor, spin):
     controller, harness = rig
     for stamp in (0, 1_000_000):
         t = stamp / 1e9
@@ -128,13 +128,14 @@ def test_out_of_order_state_is_ignored(rig, executor, spin):
         assert spin(
             executor, lambda: len(harness.commands) == 1 + stamp // 1_000_000, timeout_sec=5.0
         )
-    harness.send_state(1_000_000)  # the same stamp again: quietly ignored
-    assert not spin(executor, lambda: len(harness.commands) > 2, timeout_sec=0.3)
-    assert controller.health.rejected_since_report == 0
+    harness.send_state(1_000_000)  # the same stamp again: the plant still waits, same answer
+    assert spin(executor, lambda: len(harness.commands) == 3, timeout_sec=5.0)
+    assert harness.commands[2] == harness.commands[1]
+    assert controller.health.rejected_since_report == 0 and controller.answers_resent == 1
     harness.send_state(0)  # older: stale, refused and counted
     harness.send_reference(0, CycloidTrajectory().sample(0.0))
     assert spin(executor, lambda: controller.health.rejected_since_report == 2, timeout_sec=5.0)
-    assert not spin(executor, lambda: len(harness.commands) > 2, timeout_sec=0.3)
+    assert not spin(executor, lambda: len(harness.commands) > 3, timeout_sec=0.3)
     assert 'stale' in controller.health.last_rejection
 
 

@@ -108,6 +108,19 @@ def test_a_duplicate_stamp_is_refused_and_raises_a_conflict():
     assert sup.counters.rejected_by_reason['stamp_already_answered'] == 1
 
 
+def test_the_applied_command_again_after_a_resent_state_is_dropped_quietly():
+    """The controller answers the re-sent state too: its second copy is no second source."""
+    sup, _ = started()
+    assert [s.stamp_ns for s in states(sup.resend_if_stalled(STALL_REPEAT_NS))] == [0]
+    assert [s.stamp_ns for s in states(command(sup, 0))] == [DT_NS]
+    assert states(command(sup, 0)) == []  # the same effort for the same stamp
+    assert sup.state is PlantState.RUNNING and sup.plant.step_index == 1
+    assert sup.counters.repeated_commands == 1 and sup.counters.rejected_commands == 0
+    # Another effort for that stamp is not a copy: a second source of commands.
+    assert states(command(sup, 0, u=(9.0, 9.0))) == []
+    assert sup.counters.rejected_by_reason['stamp_already_answered'] == 1
+
+
 def test_a_conflict_applies_the_one_refused_command_when_it_ends():
     sup, graph = started()
     graph.controllers.append(('/', 'second_controller'))
