@@ -227,15 +227,24 @@ def test_a_controller_restarted_in_realtime_answers_the_newest_state(
         reports = len(observer.controller)
 
         def counted():
+            # A dropped state was superseded, skipped by the keep-last queue, or (the first
+            # one past command_timeout) refused as off the timeline before the re-anchor.
             return any(
-                int(v['states_superseded']) + int(v['states_skipped']) >= backlog - answered
+                int(v['states_superseded'])
+                + int(v['states_skipped'])
+                + int(v['refused_off_timeline'])
+                >= backlog - answered
                 for v in observer.controller[reports:]
             )
 
         assert spin(executor, counted, timeout_sec=10.0), (
             backlog,
             answered,
-            observer.controller[-1:],
+            {
+                k: v
+                for k, v in observer.controller[-1].items()
+                if k in ('states_superseded', 'states_skipped', 'refused_off_timeline')
+            },
         )
         assert all(p.poll() is None for p in procs.values()), output(procs)
     finally:
