@@ -13,20 +13,25 @@ model is nevertheless consistent (C from Christoffel symbols, G = ∂V/∂q, M �
 defined with the nominal ρ (a tracking target measured against 1.01 ρ would add a fixed
 1.2° offset, more than ϑ2∞ = 1°, that no controller could remove).
 
-Everything here works on plain floats: 2×2 algebra written out beats numpy by an order
-of magnitude at this size, and the control loop calls it a few times per millisecond.
+Each equation is written once, as a compiled kernel (`ac_common.compiled`) on plain
+floats; a parameter set is the tuple `CraneParameters.vector`, (m, m1, m2, L, l, g).  The
+functions taking `CraneParameters` call those kernels.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable, Tuple
+from dataclasses import dataclass, field
+from typing import Callable, Tuple, Union
 
+from ac_common.compiled import F8, I8, floats, kernel, vector
 from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
 from ac_common.types import Matrix2, Vector2
 
 STANDARD_GRAVITY = 9.81  # m/s²; the paper does not state g
+
+P6 = vector(6)  # (m, m1, m2, L, l, g)
+ParameterVector = Tuple[float, float, float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -39,6 +44,18 @@ class CraneParameters:
     main_boom_length: float = 15.0  # L   [m]
     aux_boom_length: float = 4.0  # l   [m]
     gravity: float = STANDARD_GRAVITY  # g [m/s²]
+
+    @property
+    def vector(self) -> ParameterVector:
+        """(m, m1, m2, L, l, g) as floats: the parameter set the kernels take."""
+        return (
+            float(self.container_mass),
+            float(self.main_boom_mass),
+            float(self.aux_boom_mass),
+            float(self.main_boom_length),
+            float(self.aux_boom_length),
+            float(self.gravity),
+        )
 
     def validate(self) -> None:
         """Raise ValueError naming the first parameter that is not a positive finite number."""
@@ -66,6 +83,142 @@ class CraneParameters:
 NOMINAL_PARAMETERS = CraneParameters()
 
 
+# --- the equations (compiled) -----------------------------------------------------------
+
+
+@kernel(P6, F8)
+def mass_matrix_kernel(p, q2):
+    """M(q) of Appendix A, row-major (M11, M12, M21, M22); see `mass_matrix`."""
+    m, m1, m2, L, l, _ = p
+    c2 = math.cos(q2)
+    m11 = (
+        m * ((l - L) * (l - L) + 2.0 * L * (L - l * c2))
+        + L * L * m1 / 3.0
+        + m2 * (2.0 * l * l + 6.0 * L * (L - l * c2)) / 6.0
+    )
+    m12 = l * (2.0 * l * (3.0 * m + m2) - 3.0 * L * c2 * (2.0 * m + m2)) / 6.0
+    m22 = l * l * (3.0 * m + m2) / 3.0
+    return (m11, m12, m12, m22)
+
+
+@kernel(P6, F8, F8, F8)
+def coriolis_kernel(p, q2, dq1, dq2):
+    """C(q̇, q) of Appendix A, row-major; see `coriolis_matrix`."""
+    m, _, m2, L, l, _ = p
+    ks2 = l * L * (2.0 * m + m2) * math.sin(q2)
+    return (ks2 * dq2, 0.5 * ks2 * dq2, -0.5 * ks2 * dq1, 0.0)
+
+
+@kernel(P6, F8, F8)
+def gravity_kernel(p, q1, q2):
+    """G(q) of Appendix A, the gradient of V; see `gravity_vector`."""
+    m, m1, m2, L, l, g = p
+    # s1 s2 − c1 c2 = −cos(q1 + q2)
+    aux = -0.5 * g * l * (2.0 * m + m2) * math.cos(q1 + q2)
+    return (g * L * math.cos(q1) * (m + 0.5 * m1 + m2) + aux, aux)
+
+
+@kernel(P6, F8, F8)
+def potential_energy_kernel(p, q1, q2):
+    """V(q) = gLs1(m + m1/2 + m2) − ½gl(2m + m2)sin(q1 + q2) (EQUATIONS.md §1)."""
+    m, m1, m2, L, l, g = p
+    return g * L * math.sin(q1) * (m + 0.5 * m1 + m2) - 0.5 * g * l * (2.0 * m + m2) * math.sin(
+        q1 + q2
+    )
+
+
+@kernel(P6, F8, F8, F8, F8)
+def bias_kernel(p, q1, q2, dq1, dq2):
+    """C(q̇, q) q̇ + G(q); see `bias_forces`."""
+    c11, c12, c21, _ = coriolis_kernel(p, q2, dq1, dq2)
+    g1, g2 = gravity_kernel(p, q1, q2)
+    return (c11 * dq1 + c12 * dq2 + g1, c21 * dq1 + g2)
+
+
+@kernel(*floats(6))
+def solve2_kernel(a11, a12, a21, a22, b1, b2):
+    """Solve the 2×2 system a·x = b by Cramer's rule."""
+    det = a11 * a22 - a12 * a21
+    return ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det)
+
+
+@kernel(P6, *floats(6))
+def acceleration_kernel(p, q1, q2, dq1, dq2, u1, u2):
+    """q̈ = M⁻¹ (u − C q̇ − G) (Eq. 1); see `acceleration`."""
+    h1, h2 = bias_kernel(p, q1, q2, dq1, dq2)
+    m11, m12, m21, m22 = mass_matrix_kernel(p, q2)
+    return solve2_kernel(m11, m12, m21, m22, u1 - h1, u2 - h2)
+
+
+# The uncertainty profiles by code (`UncertaintyProfile.code`).
+PROFILE_NOMINAL = 0
+PROFILE_PAPER_SEC52 = 1
+
+
+@kernel(I8, P6, F8)
+def profile_kernel(code, base, t):
+    """The true parameters at time t [s] of profile `code` around `base` (EQUATIONS.md §6).
+
+    nominal: `base` at every time.  paper_sec52: m = mᴺ(1 + 0.02 sin t), m1 = 1.02 m1ᴺ,
+    m2 = 1.01 m2ᴺ, L = Lᴺ(1 + 0.02 sin(t + π/4)), l = lᴺ(1 + 0.01 sin(t + π/3)).
+    ρ = 1.01 ρᴺ has no effect on M, C, G (see the module docstring).
+    """
+    m, m1, m2, L, l, g = base
+    if code == PROFILE_PAPER_SEC52:
+        return (
+            m * (1.0 + 0.02 * math.sin(t)),
+            1.02 * m1,
+            1.01 * m2,
+            L * (1.0 + 0.02 * math.sin(t + math.pi / 4.0)),
+            l * (1.0 + 0.01 * math.sin(t + math.pi / 3.0)),
+            g,
+        )
+    return base
+
+
+@kernel(P6, P6, P6, *floats(7))
+def rk4_kernel(p0, ph, p1, dt, q1, q2, v1, v2, u1, u2):
+    """One RK4 step with the parameters p0, ph, p1 at t, t + dt/2, t + dt; see `rk4_step`."""
+    h = 0.5 * dt
+    a1, a2 = acceleration_kernel(p0, q1, q2, v1, v2, u1, u2)
+    k1q1, k1q2, k1v1, k1v2 = v1, v2, a1, a2
+
+    b1, b2 = acceleration_kernel(
+        ph, q1 + h * k1q1, q2 + h * k1q2, v1 + h * k1v1, v2 + h * k1v2, u1, u2
+    )
+    k2q1, k2q2, k2v1, k2v2 = v1 + h * k1v1, v2 + h * k1v2, b1, b2
+
+    c1, c2 = acceleration_kernel(
+        ph, q1 + h * k2q1, q2 + h * k2q2, v1 + h * k2v1, v2 + h * k2v2, u1, u2
+    )
+    k3q1, k3q2, k3v1, k3v2 = v1 + h * k2v1, v2 + h * k2v2, c1, c2
+
+    d1, d2 = acceleration_kernel(
+        p1, q1 + dt * k3q1, q2 + dt * k3q2, v1 + dt * k3v1, v2 + dt * k3v2, u1, u2
+    )
+    k4q1, k4q2, k4v1, k4v2 = v1 + dt * k3v1, v2 + dt * k3v2, d1, d2
+
+    s = dt / 6.0
+    return (
+        q1 + s * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1),
+        q2 + s * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2),
+        v1 + s * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1),
+        v2 + s * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2),
+    )
+
+
+@kernel(I8, P6, *floats(8))
+def rk4_profile_kernel(code, base, t, dt, q1, q2, v1, v2, u1, u2):
+    """`rk4_kernel` with the parameters of profile `code` at the stage times."""
+    p0 = profile_kernel(code, base, t)
+    ph = profile_kernel(code, base, t + 0.5 * dt)
+    p1 = profile_kernel(code, base, t + dt)
+    return rk4_kernel(p0, ph, p1, dt, q1, q2, v1, v2, u1, u2)
+
+
+# --- the functions on CraneParameters ---------------------------------------------------
+
+
 def mass_matrix(p: CraneParameters, q2: float) -> Matrix2:
     """M(q) of Appendix A; depends on q2 only.
 
@@ -85,22 +238,7 @@ def mass_matrix(p: CraneParameters, q2: float) -> Matrix2:
     ----------
     Eq. 1 and Appendix A; EQUATIONS.md §1.
     """
-    m, m1, m2, L, l = (
-        p.container_mass,
-        p.main_boom_mass,
-        p.aux_boom_mass,
-        p.main_boom_length,
-        p.aux_boom_length,
-    )
-    c2 = math.cos(q2)
-    m11 = (
-        m * ((l - L) ** 2 + 2.0 * L * (L - l * c2))
-        + L * L * m1 / 3.0
-        + m2 * (2.0 * l * l + 6.0 * L * (L - l * c2)) / 6.0
-    )
-    m12 = l * (2.0 * l * (3.0 * m + m2) - 3.0 * L * c2 * (2.0 * m + m2)) / 6.0
-    m22 = l * l * (3.0 * m + m2) / 3.0
-    return (m11, m12, m12, m22)
+    return mass_matrix_kernel(p.vector, q2)
 
 
 def coriolis_matrix(p: CraneParameters, q2: float, dq1: float, dq2: float) -> Matrix2:
@@ -124,9 +262,7 @@ def coriolis_matrix(p: CraneParameters, q2: float, dq1: float, dq2: float) -> Ma
     ----------
     Eq. 1 and Appendix A; EQUATIONS.md §1.
     """
-    k = p.aux_boom_length * p.main_boom_length * (2.0 * p.container_mass + p.aux_boom_mass)
-    ks2 = k * math.sin(q2)
-    return (ks2 * dq2, 0.5 * ks2 * dq2, -0.5 * ks2 * dq1, 0.0)
+    return coriolis_kernel(p.vector, q2, dq1, dq2)
 
 
 def gravity_vector(p: CraneParameters, q1: float, q2: float) -> Vector2:
@@ -148,33 +284,12 @@ def gravity_vector(p: CraneParameters, q1: float, q2: float) -> Vector2:
     ----------
     Eq. 1 and Appendix A; V = gLs1(m + m1/2 + m2) − ½gl(2m + m2)sin(q1 + q2), EQUATIONS.md §1.
     """
-    g = p.gravity
-    # s1 s2 − c1 c2 = −cos(q1 + q2)
-    aux = (
-        -0.5
-        * g
-        * p.aux_boom_length
-        * (2.0 * p.container_mass + p.aux_boom_mass)
-        * math.cos(q1 + q2)
-    )
-    g1 = (
-        g
-        * p.main_boom_length
-        * math.cos(q1)
-        * (p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass)
-        + aux
-    )
-    return (g1, aux)
+    return gravity_kernel(p.vector, q1, q2)
 
 
 def potential_energy(p: CraneParameters, q1: float, q2: float) -> float:
     """V(q) whose gradient is G (EQUATIONS.md §1)."""
-    g = p.gravity
-    return g * p.main_boom_length * math.sin(q1) * (
-        p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass
-    ) - 0.5 * g * p.aux_boom_length * (2.0 * p.container_mass + p.aux_boom_mass) * math.sin(
-        q1 + q2
-    )
+    return potential_energy_kernel(p.vector, q1, q2)
 
 
 def kinetic_energy(p: CraneParameters, q2: float, dq1: float, dq2: float) -> float:
@@ -185,17 +300,12 @@ def kinetic_energy(p: CraneParameters, q2: float, dq1: float, dq2: float) -> flo
 
 def bias_forces(p: CraneParameters, q1: float, q2: float, dq1: float, dq2: float) -> Vector2:
     """C(q̇, q) q̇ + G(q)."""
-    k = p.aux_boom_length * p.main_boom_length * (2.0 * p.container_mass + p.aux_boom_mass)
-    ks2 = k * math.sin(q2)
-    g1, g2 = gravity_vector(p, q1, q2)
-    return (ks2 * dq2 * dq1 + 0.5 * ks2 * dq2 * dq2 + g1, -0.5 * ks2 * dq1 * dq1 + g2)
+    return bias_kernel(p.vector, q1, q2, dq1, dq2)
 
 
 def solve2(a: Matrix2, b1: float, b2: float) -> Vector2:
     """Solve the 2×2 system a·x = b by Cramer's rule."""
-    a11, a12, a21, a22 = a
-    det = a11 * a22 - a12 * a21
-    return ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det)
+    return solve2_kernel(a[0], a[1], a[2], a[3], b1, b2)
 
 
 def acceleration(
@@ -223,45 +333,49 @@ def acceleration(
     ----------
     Eq. 1.
     """
-    h1, h2 = bias_forces(p, q1, q2, dq1, dq2)
-    return solve2(mass_matrix(p, q2), u1 - h1, u2 - h2)
+    return acceleration_kernel(p.vector, q1, q2, dq1, dq2, u1, u2)
 
 
 # --- model uncertainty ------------------------------------------------------------------
 
-ParameterProfile = Callable[[float], CraneParameters]
+
+@dataclass(frozen=True)
+class UncertaintyProfile:
+    """The true parameters as a function of time: `profile(t)` → CraneParameters.
+
+    `code` names the compiled profile (`profile_kernel`); `base` is the parameter set it
+    varies around.  The plant and the compiled loop evaluate it inside the RK4 step.
+    """
+
+    code: int
+    base: CraneParameters = NOMINAL_PARAMETERS
+    base_vector: ParameterVector = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'base_vector', self.base.vector)
+
+    def __call__(self, t: float) -> CraneParameters:
+        return CraneParameters(*profile_kernel(self.code, self.base_vector, t))
 
 
-def nominal_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> ParameterProfile:
+# Any callable t → CraneParameters is a profile; an `UncertaintyProfile` is stepped in
+# compiled code, another callable is evaluated in Python at the stage times.
+ParameterProfile = Union[UncertaintyProfile, Callable[[float], CraneParameters]]
+
+
+def nominal_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> UncertaintyProfile:
     """The nominal plant: the true parameters are the base parameters at every time."""
-
-    def at(_t: float) -> CraneParameters:
-        return base
-
-    return at
+    return UncertaintyProfile(PROFILE_NOMINAL, base)
 
 
-def paper_sec52_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> ParameterProfile:
-    """Sec. 5.2 time-varying uncertainty (EQUATIONS.md §6).
+def paper_sec52_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> UncertaintyProfile:
+    """Sec. 5.2 time-varying uncertainty (EQUATIONS.md §6, `profile_kernel`).
 
     m = mᴺ(1 + 0.02 sin t), m1 = 1.02 m1ᴺ, m2 = 1.01 m2ᴺ,
     L = Lᴺ(1 + 0.02 sin(t + π/4)), l = lᴺ(1 + 0.01 sin(t + π/3)).
     ρ = 1.01 ρᴺ has no effect on M, C, G (see the module docstring).
     """
-    m1 = 1.02 * base.main_boom_mass
-    m2 = 1.01 * base.aux_boom_mass
-
-    def at(t: float) -> CraneParameters:
-        return CraneParameters(
-            container_mass=base.container_mass * (1.0 + 0.02 * math.sin(t)),
-            main_boom_mass=m1,
-            aux_boom_mass=m2,
-            main_boom_length=base.main_boom_length * (1.0 + 0.02 * math.sin(t + math.pi / 4.0)),
-            aux_boom_length=base.aux_boom_length * (1.0 + 0.01 * math.sin(t + math.pi / 3.0)),
-            gravity=base.gravity,
-        )
-
-    return at
+    return UncertaintyProfile(PROFILE_PAPER_SEC52, base)
 
 
 UNCERTAINTY_PROFILES = {
@@ -270,7 +384,7 @@ UNCERTAINTY_PROFILES = {
 }
 
 
-def make_profile(name: str, base: CraneParameters = NOMINAL_PARAMETERS) -> ParameterProfile:
+def make_profile(name: str, base: CraneParameters = NOMINAL_PARAMETERS) -> UncertaintyProfile:
     """Look a profile up by name; ValueError lists the known names."""
     try:
         factory = UNCERTAINTY_PROFILES[name]
@@ -322,32 +436,16 @@ def rk4_step(
     ----------
     Eq. 1; EQUATIONS.md §6 for the Sec. 5.2 profile.
     """
-    h = 0.5 * dt
-    p0 = profile(t)
-    ph = profile(t + h)
-    p1 = profile(t + dt)
-    q1, q2, v1, v2 = state.q1, state.q2, state.dq1, state.dq2
-
-    a1, a2 = acceleration(p0, q1, q2, v1, v2, u1, u2)
-    k1q1, k1q2, k1v1, k1v2 = v1, v2, a1, a2
-
-    b1, b2 = acceleration(ph, q1 + h * k1q1, q2 + h * k1q2, v1 + h * k1v1, v2 + h * k1v2, u1, u2)
-    k2q1, k2q2, k2v1, k2v2 = v1 + h * k1v1, v2 + h * k1v2, b1, b2
-
-    c1, c2 = acceleration(ph, q1 + h * k2q1, q2 + h * k2q2, v1 + h * k2v1, v2 + h * k2v2, u1, u2)
-    k3q1, k3q2, k3v1, k3v2 = v1 + h * k2v1, v2 + h * k2v2, c1, c2
-
-    d1, d2 = acceleration(
-        p1, q1 + dt * k3q1, q2 + dt * k3q2, v1 + dt * k3v1, v2 + dt * k3v2, u1, u2
-    )
-    k4q1, k4q2, k4v1, k4v2 = v1 + dt * k3v1, v2 + dt * k3v2, d1, d2
-
-    s = dt / 6.0
+    s = state
+    if isinstance(profile, UncertaintyProfile):
+        return CraneState(
+            *rk4_profile_kernel(
+                profile.code, profile.base_vector, t, dt, s.q1, s.q2, s.dq1, s.dq2, u1, u2
+            )
+        )
+    p0, ph, p1 = profile(t), profile(t + 0.5 * dt), profile(t + dt)
     return CraneState(
-        q1 + s * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1),
-        q2 + s * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2),
-        v1 + s * (k1v1 + 2.0 * k2v1 + 2.0 * k3v1 + k4v1),
-        v2 + s * (k1v2 + 2.0 * k2v2 + 2.0 * k3v2 + k4v2),
+        *rk4_kernel(p0.vector, ph.vector, p1.vector, dt, s.q1, s.q2, s.dq1, s.dq2, u1, u2)
     )
 
 
@@ -390,7 +488,8 @@ def ground_truth(params: CraneParameters, q2: float) -> Tuple[Tuple[str, float],
 class CranePlant:
     """The simulated crane: integer-nanosecond time, state, and one RK4 step per command.
 
-    Both the offline loop and the `ac_sim` node step this class, so they agree bit for bit.
+    Both the offline loop and the `ac_sim` node step this class (the compiled offline loop
+    calls the same `rk4_profile_kernel`), so they agree bit for bit.
     """
 
     def __init__(self, profile: ParameterProfile, dt_ns: int, initial_state: CraneState):

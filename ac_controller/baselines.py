@@ -34,8 +34,9 @@ the linear model knows at q_lin (the coupling of Mᴺ and ∂G/∂q).  What the 
 gravity differs: PD compensates Gᴺ(q) where the boom is, LQR holds G(q_lin) of the start.
 That is the nonlinearity the paper blames LQR's failure on.
 
-Per-step code is plain floats (2×2 algebra written out), as in `adcbc`; numpy and scipy are
-used at construction only (the LQR gain).
+Each law's step is one compiled kernel on plain floats and the law's parameter array, as in
+`adcbc`; `law_step` is the step of any law by its kind, for the compiled offline loop.  numpy
+and scipy are used at construction only (the LQR gain).
 """
 
 from __future__ import annotations
@@ -44,27 +45,31 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
+from ac_common.compiled import ARRAY, F8, I8, floats, kernel
 from ac_common.crane_model import (
     NOMINAL_PARAMETERS,
+    P6,
     CraneParameters,
-    bias_forces,
+    bias_kernel,
+    gravity_kernel,
     gravity_vector,
     mass_matrix,
+    mass_matrix_kernel,
 )
-from ac_common.types import Matrix2, ReferenceSample, Vector2, Vector3
+from ac_common.types import Matrix2, Vector2
 from ac_controller.adcbc import (
+    OWN,
     ConstraintBasedLaw,
     ControllerGains,
-    ControlOutput,
     LawBase,
-    Transformed,
+    constraint_based_law_kernel,
+    identity_kernel,
+    identity_transform,
 )
 from ac_controller.performance_bound import PerformanceBound
 
 Vector4 = Tuple[float, float, float, float]
 
-ZERO2: Vector2 = (0.0, 0.0)
-ZERO3: Vector3 = (0.0, 0.0, 0.0)
 
 # The design rule of the PD and LQR defaults (module docstring).
 DESIGN_FREQUENCY = 2.0  # ω [rad/s], critically damped
@@ -82,29 +87,6 @@ def _start_inertia() -> Vector2:
 
 
 _START_INERTIA = _start_inertia()
-
-
-def identity_transform(
-    t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, bound: PerformanceBound
-) -> Transformed:
-    """The servo constraint on e = q − P itself: x = e, ẋ = ė, d = (1, 1), a = P̈.
-
-    Then Θ = M (Eq. 15 with diag(d) = I) and q̈ = ẍ + P̈.  The bound is only evaluated for the
-    diagnostics (error, bound, inside_bound); nothing here divides by it, so the transform is
-    finite for every finite input.
-    """
-    (v1, v2), _, _ = bound.evaluate(t)
-    e1, e2 = q[0] - ref.position[0], q[1] - ref.position[1]
-    de1, de2 = dq[0] - ref.velocity[0], dq[1] - ref.velocity[1]
-    return Transformed(
-        (e1, e2),
-        (de1, de2),
-        (1.0, 1.0),
-        ref.acceleration,
-        (e1, e2),
-        (v1, v2),
-        abs(e1) < v1 and abs(e2) < v2,
-    )
 
 
 # --- the constraint-based baselines -----------------------------------------------------
@@ -140,20 +122,31 @@ class CbcLaw(ConstraintBasedLaw):
 # --- the laws that are not constraint-based ---------------------------------------------
 
 
-def servo_residual(tr: Transformed, servo_gain: Vector2) -> Vector2:
+# The kinds of the laws that are not constraint-based (`law_step`).
+KIND_PD_GRAVITY = 1
+KIND_SLIDING_MODE = 2
+KIND_LQR = 3
+
+
+@kernel(ARRAY, *floats(11))
+def _on_the_error(params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2):
+    """The law's `identity_transform` fields (x = e, with its bound) and its nominal model."""
+    b = (params[6], params[7], params[8], params[9], params[10], params[11])
+    tr = identity_kernel(t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2, b)
+    model = (params[0], params[1], params[2], params[3], params[4], params[5])
+    return tr, model
+
+
+@kernel(*floats(6))
+def servo_residual_kernel(e1, e2, de1, de2, xi1, xi2):
     """ė + ξe: how far the motion is from the servo constraint of Eq. 16 applied to e."""
-    return (tr.dx[0] + servo_gain[0] * tr.x[0], tr.dx[1] + servo_gain[1] * tr.x[1])
+    return (de1 + xi1 * e1, de2 + xi2 * e2)
 
 
-def fixed_gain_output(
-    tr: Transformed, feedforward: Vector2, feedback: Vector2, switching: Vector2, epsilon: Vector2
-) -> ControlOutput:
-    """A ControlOutput of a non-adaptive law: u = τ1 + τ2 + τ3, dα̃/dt = 0, Z = η = 0."""
-    effort = (
-        feedforward[0] + feedback[0] + switching[0],
-        feedforward[1] + feedback[1] + switching[1],
-    )
-    return ControlOutput(effort, ZERO3, tr, epsilon, 0.0, 0.0, feedforward, feedback, switching)
+@kernel(*floats(6))
+def fixed_gain_effort(ff1, ff2, fb1, fb2, sw1, sw2):
+    """The effort τ1 + τ2 + τ3 of a non-adaptive law (feedforward, feedback, switching)."""
+    return (ff1 + fb1 + sw1, ff2 + fb2 + sw2)
 
 
 def _positive_pair(name: str, symbol: str, values: Vector2) -> None:
@@ -178,6 +171,19 @@ class PdGains:
         _positive_pair('pd_damping', 'Kd', self.damping)
 
 
+@kernel(ARRAY, *floats(14))
+def pd_gravity_kernel(params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2):
+    """One step of `PdGravityLaw` in `adcbc.output_of`'s layout; own entries Kp, Kd."""
+    tr, model = _on_the_error(params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2)
+    (e1, e2), (de1, de2) = tr[0], tr[1]
+    kp1, kp2, kd1, kd2 = params[OWN], params[OWN + 1], params[OWN + 2], params[OWN + 3]
+    feedforward = gravity_kernel(model, q1, q2)
+    feedback = (-kp1 * e1 - kd1 * de1, -kp2 * e2 - kd2 * de2)
+    effort = fixed_gain_effort(*feedforward, *feedback, 0.0, 0.0)
+    eps = servo_residual_kernel(e1, e2, de1, de2, params[12], params[13])
+    return (tr, effort, (0.0, 0.0, 0.0), eps, 0.0, 0.0, feedforward, feedback, (0.0, 0.0))
+
+
 class PdGravityLaw(LawBase):
     """PD with nominal gravity compensation: u = Gᴺ(q) − Kp e − Kd ė.
 
@@ -186,6 +192,9 @@ class PdGravityLaw(LawBase):
     out, Mᴺ P̈ + Cᴺ q̇ (small for a 60 s cycloid), so it tracks the nominal crane well; it has no
     mechanism that knows ϑ.  τ1 = Gᴺ(q), τ2 = −Kp e − Kd ė, τ3 = 0, ε = ė + ξe.
     """
+
+    kind = KIND_PD_GRAVITY
+    step_kernel = staticmethod(pd_gravity_kernel)
 
     def __init__(
         self,
@@ -197,21 +206,10 @@ class PdGravityLaw(LawBase):
         super().__init__(model, bound, gains)
         pd.validate()
         self.pd = pd
+        self._pack()
 
-    def __call__(
-        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
-    ) -> ControlOutput:
-        tr = identity_transform(t, q, dq, ref, self.bound)
-        (kp1, kp2), (kd1, kd2) = self.pd.stiffness, self.pd.damping
-        (e1, e2), (de1, de2) = tr.x, tr.dx
-        feedback = (-kp1 * e1 - kd1 * de1, -kp2 * e2 - kd2 * de2)
-        return fixed_gain_output(
-            tr,
-            gravity_vector(self.model, q[0], q[1]),
-            feedback,
-            ZERO2,
-            servo_residual(tr, self.gains.servo_gain),
-        )
+    def own_parameters(self) -> Tuple[float, ...]:
+        return (*self.pd.stiffness, *self.pd.damping)
 
 
 @dataclass(frozen=True)
@@ -233,9 +231,28 @@ class SmcGains:
         _positive_pair('smc_switching_gain', 'K', self.switching_gain)
 
 
-def sign(value: float) -> float:
+@kernel(F8)
+def sign(value):
     """Return −1, 0 or 1: the discontinuous switch (no boundary layer, on purpose)."""
     return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)
+
+
+@kernel(ARRAY, *floats(14))
+def sliding_mode_kernel(params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2):
+    """One step of `SlidingModeLaw` in `adcbc.output_of`'s layout; own entries Λ, K."""
+    tr, model = _on_the_error(params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2)
+    (e1, e2), (de1, de2) = tr[0], tr[1]
+    lam1, lam2, k1, k2 = params[OWN], params[OWN + 1], params[OWN + 2], params[OWN + 3]
+    s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
+    m11, m12, m21, m22 = mass_matrix_kernel(model, q2)
+    h1, h2 = bias_kernel(model, q1, q2, dq1, dq2)
+    feedforward = (m11 * ddp1 + m12 * ddp2 + h1, m21 * ddp1 + m22 * ddp2 + h2)
+    r1, r2 = lam1 * de1, lam2 * de2
+    feedback = (-(m11 * r1 + m12 * r2), -(m21 * r1 + m22 * r2))
+    w1, w2 = k1 * sign(s1), k2 * sign(s2)
+    switching = (-(m11 * w1 + m12 * w2), -(m21 * w1 + m22 * w2))
+    effort = fixed_gain_effort(*feedforward, *feedback, *switching)
+    return (tr, effort, (0.0, 0.0, 0.0), (s1, s2), 0.0, 0.0, feedforward, feedback, switching)
 
 
 class SlidingModeLaw(LawBase):
@@ -255,6 +272,9 @@ class SlidingModeLaw(LawBase):
     τ1 = Mᴺ P̈ + Cᴺ q̇ + Gᴺ, τ2 = −Mᴺ Λ ė, τ3 = −Mᴺ K sign(s), ε = s.
     """
 
+    kind = KIND_SLIDING_MODE
+    step_kernel = staticmethod(sliding_mode_kernel)
+
     def __init__(
         self,
         model: CraneParameters = NOMINAL_PARAMETERS,
@@ -265,45 +285,27 @@ class SlidingModeLaw(LawBase):
         super().__init__(model, bound, gains)
         smc.validate()
         self.smc = smc
+        self._pack()
 
-    def __call__(
-        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
-    ) -> ControlOutput:
-        tr = identity_transform(t, q, dq, ref, self.bound)
-        (lam1, lam2), (k1, k2) = self.smc.surface_gain, self.smc.switching_gain
-        (e1, e2), (de1, de2) = tr.x, tr.dx
-        s1, s2 = de1 + lam1 * e1, de2 + lam2 * e2
-        m11, m12, m21, m22 = mass_matrix(self.model, q[1])
-        h1, h2 = bias_forces(self.model, q[0], q[1], dq[0], dq[1])
-        pa1, pa2 = ref.acceleration
-        feedforward = (m11 * pa1 + m12 * pa2 + h1, m21 * pa1 + m22 * pa2 + h2)
-        r1, r2 = lam1 * de1, lam2 * de2
-        feedback = (-(m11 * r1 + m12 * r2), -(m21 * r1 + m22 * r2))
-        w1, w2 = k1 * sign(s1), k2 * sign(s2)
-        switching = (-(m11 * w1 + m12 * w2), -(m21 * w1 + m22 * w2))
-        return fixed_gain_output(tr, feedforward, feedback, switching, (s1, s2))
+    def own_parameters(self) -> Tuple[float, ...]:
+        return (*self.smc.surface_gain, *self.smc.switching_gain)
 
 
 # --- LQR --------------------------------------------------------------------------------
 
 
+@kernel(P6, F8, F8)
+def gravity_jacobian_kernel(p, q1, q2):
+    """∂G/∂q row-major; see `gravity_jacobian`."""
+    m, m1, m2, L, l, g = p
+    aux = 0.5 * g * l * (2.0 * m + m2) * math.sin(q1 + q2)
+    main = -g * L * math.sin(q1) * (m + 0.5 * m1 + m2)
+    return (main + aux, aux, aux, aux)
+
+
 def gravity_jacobian(p: CraneParameters, q1: float, q2: float) -> Matrix2:
     """∂G/∂q, the Hessian of V = gLs1(m + m1/2 + m2) − ½gl(2m + m2)sin(q1 + q2) (symmetric)."""
-    g = p.gravity
-    aux = (
-        0.5
-        * g
-        * p.aux_boom_length
-        * (2.0 * p.container_mass + p.aux_boom_mass)
-        * math.sin(q1 + q2)
-    )
-    main = (
-        -g
-        * p.main_boom_length
-        * math.sin(q1)
-        * (p.container_mass + 0.5 * p.main_boom_mass + p.aux_boom_mass)
-    )
-    return (main + aux, aux, aux, aux)
+    return gravity_jacobian_kernel(p.vector, q1, q2)
 
 
 def _lqr_defaults() -> Tuple[Vector4, Vector2]:
@@ -357,6 +359,23 @@ def linearized_model(model: CraneParameters, q_lin: Vector2):
     return a, b
 
 
+@kernel(ARRAY, *floats(14))
+def lqr_kernel(params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2):
+    """One step of `LqrLaw` in `adcbc.output_of`'s layout; own entries K (2×4), G(q_lin)."""
+    tr, _ = _on_the_error(params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2)
+    (e1, e2), (de1, de2) = tr[0], tr[1]
+    k11, k12, k13, k14 = params[OWN], params[OWN + 1], params[OWN + 2], params[OWN + 3]
+    k21, k22, k23, k24 = params[OWN + 4], params[OWN + 5], params[OWN + 6], params[OWN + 7]
+    held = (params[OWN + 8], params[OWN + 9])
+    feedback = (
+        -(k11 * e1 + k12 * e2 + k13 * de1 + k14 * de2),
+        -(k21 * e1 + k22 * e2 + k23 * de1 + k24 * de2),
+    )
+    effort = fixed_gain_effort(*held, *feedback, 0.0, 0.0)
+    eps = servo_residual_kernel(e1, e2, de1, de2, params[12], params[13])
+    return (tr, effort, (0.0, 0.0, 0.0), eps, 0.0, 0.0, held, feedback, (0.0, 0.0))
+
+
 class LqrLaw(LawBase):
     """LQR on the crane linearised at q_lin, gravity held there: u = G(q_lin) − K [e; ė].
 
@@ -379,6 +398,9 @@ class LqrLaw(LawBase):
 
     τ1 = G(q_lin), τ2 = −K [e; ė], τ3 = 0, ε = ė + ξe.
     """
+
+    kind = KIND_LQR
+    step_kernel = staticmethod(lqr_kernel)
 
     def __init__(
         self,
@@ -414,17 +436,21 @@ class LqrLaw(LawBase):
         self._k = tuple(float(v) for v in k.ravel())
         g1, g2 = gravity_vector(model, *lqr.linearization)
         self._held_gravity = (g1, g2)
+        self._pack()
 
-    def __call__(
-        self, t: float, q: Vector2, dq: Vector2, ref: ReferenceSample, alpha: Vector3
-    ) -> ControlOutput:
-        tr = identity_transform(t, q, dq, ref, self.bound)
-        k11, k12, k13, k14, k21, k22, k23, k24 = self._k
-        (e1, e2), (de1, de2) = tr.x, tr.dx
-        feedback = (
-            -(k11 * e1 + k12 * e2 + k13 * de1 + k14 * de2),
-            -(k21 * e1 + k22 * e2 + k23 * de1 + k24 * de2),
-        )
-        return fixed_gain_output(
-            tr, self._held_gravity, feedback, ZERO2, servo_residual(tr, self.gains.servo_gain)
-        )
+    def own_parameters(self) -> Tuple[float, ...]:
+        return (*self._k, *self._held_gravity)
+
+
+@kernel(I8, ARRAY, *floats(14))
+def law_step(kind, params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2):
+    """The step of the law of `kind` with parameter array `params` (`LawBase.compiled_step`)."""
+    args = (params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2)
+    if kind == KIND_PD_GRAVITY:
+        return pd_gravity_kernel(*args)
+    if kind == KIND_SLIDING_MODE:
+        return sliding_mode_kernel(*args)
+    if kind == KIND_LQR:
+        return lqr_kernel(*args)
+    return constraint_based_law_kernel(*args)
+

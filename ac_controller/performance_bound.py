@@ -13,6 +13,20 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
+from ac_common.compiled import F8, kernel, vector
+
+B6 = vector(6)  # (ϑ10, ϑ20, ϑ1∞, ϑ2∞, λ1, λ2)
+BoundVector = Tuple[float, float, float, float, float, float]
+
+
+@kernel(B6, F8)
+def bound_kernel(b, t):
+    """(ϑ1, ϑ2, ϑ̇1, ϑ̇2, ϑ̈1, ϑ̈2) at time t [s]: Eq. 8 and its derivatives, compiled."""
+    i1, i2, f1, f2, r1, r2 = b
+    x1 = (i1 - f1) * math.exp(-r1 * t)
+    x2 = (i2 - f2) * math.exp(-r2 * t)
+    return (x1 + f1, x2 + f2, -r1 * x1, -r2 * x2, r1 * r1 * x1, r2 * r2 * x2)
+
 
 @dataclass(frozen=True)
 class PerformanceBound:
@@ -53,7 +67,11 @@ class PerformanceBound:
         ----------
         Eq. 8: ϑ(t) = (ϑ0 − ϑ∞) e^(−λt) + ϑ∞.
         """
-        (i1, i2), (f1, f2), (r1, r2) = self.initial, self.final, self.decay_rate
-        x1 = (i1 - f1) * math.exp(-r1 * t)
-        x2 = (i2 - f2) * math.exp(-r2 * t)
-        return (x1 + f1, x2 + f2), (-r1 * x1, -r2 * x2), (r1 * r1 * x1, r2 * r2 * x2)
+        v = bound_kernel(bound_vector(self), t)
+        return (v[0], v[1]), (v[2], v[3]), (v[4], v[5])
+
+
+def bound_vector(bound: PerformanceBound) -> BoundVector:
+    """(ϑ10, ϑ20, ϑ1∞, ϑ2∞, λ1, λ2) as floats: the bound as `bound_kernel` takes it."""
+    (i1, i2), (f1, f2), (r1, r2) = bound.initial, bound.final, bound.decay_rate
+    return (float(i1), float(i2), float(f1), float(f2), float(r1), float(r2))

@@ -123,6 +123,8 @@ class GuardedLaw:
             use_fallback = True
         u1, u2 = out.effort
         l1, l2 = self.limits.effort_limit
+        if not use_fallback and -l1 <= u1 <= l1 and -l2 <= u2 <= l2:
+            return out  # the common case: the law's own output, inside the limits
         clipped = (max(-l1, min(l1, u1)), max(-l2, min(l2, u2)))
         saturated = clipped != (u1, u2)
         if use_fallback or saturated:

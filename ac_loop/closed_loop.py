@@ -3,26 +3,37 @@
 The ground truth the node graph must reproduce; it fixes the discretisation every loop
 shares (docs/design.md): t_k = k·dt in integer ns, u_k held over [t_k, t_k + dt], RK4 with
 stage-time parameters, forward-Euler α̃.
+
+A law with a compiled step (`LawBase.compiled_step`) runs in `loop_kernel`, one compiled
+loop over the very kernels the nodes call one step at a time (reference, law, α̃, RK4);
+any other law (the safety layer's `GuardedLaw`, a test's stand-in) is stepped from Python
+(`run_stepwise`).  Both give the same numbers, bit for bit.
 """
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass, field
 from typing import List, Optional
 
 import numpy as np
 
+from ac_common.compiled import ARRAY, ARRAY2, B1, F8, I8, floats, kernel, record, vector
 from ac_common.crane_model import (
     NOMINAL_PARAMETERS,
+    P6,
     CraneParameters,
     CranePlant,
     CraneState,
     make_profile,
+    rk4_profile_kernel,
 )
 from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds, step_count
-from ac_controller.adcbc import AdaptiveController, ControlOutput
-from ac_trajectory.cycloid import CycloidTrajectory
+from ac_controller.adcbc import AdaptiveController, ControlOutput, Transformed, alpha_step_kernel
+from ac_controller.baselines import law_step
+from ac_controller.performance_bound import B6, bound_kernel, bound_vector
+from ac_trajectory.cycloid import CycloidTrajectory, cycloid_kernel
 
 
 def paper_initial_state() -> CraneState:
@@ -108,6 +119,33 @@ def run_closed_loop(
     ClosedLoopResult
         Stamps, states, references, bounds, efforts and α̃ of every step.
     """
+    compiled = getattr(law, 'compiled_step', None)
+    step = compiled() if compiled is not None else None
+    if step is None:
+        return run_stepwise(scenario, law, keep_outputs, steps)
+    scenario.validate()
+    profile = make_profile(scenario.uncertainty_profile, scenario.plant)
+    n = scenario.step_count if steps is None else steps
+    s = scenario.initial_state
+    kind, params = step
+    pos, vel, ref, bnd, eff, alphas, rows = loop_kernel(
+        kind, params, profile.code, profile.base_vector, scenario.trajectory.vector,
+        bound_vector(law.bound), scenario.dt_ns, n, s.q1, s.q2, s.dq1, s.dq2,
+        *law.gains.initial_adaptive_gain, keep_outputs,
+    )  # fmt: skip
+    stamps = np.arange(n + 1, dtype=np.int64) * scenario.dt_ns
+    outputs = _outputs_of_rows(rows) if keep_outputs else []
+    return ClosedLoopResult(stamps, pos, vel, ref, bnd, eff, alphas, outputs)
+
+
+def run_stepwise(
+    scenario: Scenario, law, keep_outputs: bool = False, steps: Optional[int] = None
+) -> ClosedLoopResult:
+    """`run_closed_loop` one call at a time from Python, as the node graph steps the law.
+
+    The plant (`CranePlant`), the reference and `AdaptiveController` are the objects the
+    nodes drive; parameters and result as for `run_closed_loop`.
+    """
     scenario.validate()
     plant = CranePlant(
         make_profile(scenario.uncertainty_profile, scenario.plant),
@@ -146,3 +184,100 @@ def run_closed_loop(
         alphas[k] = controller.alpha
         plant.step(*out.effort)
     return ClosedLoopResult(stamps, pos, vel, ref, bnd, eff, alphas, outputs)
+
+
+# A ControlOutput as a row of `loop_kernel`'s output matrix: the Transformed fields
+# (x, ẋ, d, a, e, ϑ, inside), then u, dα̃/dt, ε, Z, η, τ1, τ2, τ3.
+OUTPUT_WIDTH = 28
+
+
+def _outputs_of_rows(rows: np.ndarray) -> List[ControlOutput]:
+    # The objects hold no cycles; without the collector's passes over the growing list
+    # building them takes a fifth of the time.
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return [_output_of_row(row) for row in rows.tolist()]
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _output_of_row(r: List[float]) -> ControlOutput:
+    tr = Transformed(
+        (r[0], r[1]), (r[2], r[3]), (r[4], r[5]), (r[6], r[7]), (r[8], r[9]), (r[10], r[11]),
+        r[12] != 0.0,
+    )  # fmt: skip
+    return ControlOutput(
+        (r[13], r[14]), (r[15], r[16], r[17]), tr, (r[18], r[19]), r[20], r[21],
+        (r[22], r[23]), (r[24], r[25]), (r[26], r[27]),
+    )  # fmt: skip
+
+
+V2, V3 = vector(2), vector(3)
+TRANSFORMED = record(V2, V2, V2, V2, V2, V2, B1)  # the Transformed fields
+
+
+@kernel(ARRAY2, I8, TRANSFORMED, V2, V3, V2, F8, F8, V2, V2, V2)
+def _store_output(rows, k, tr, u, rate, eps, z, eta, tau1, tau2, tau3):
+    """Row k of the output matrix in `_output_of_row`'s layout."""
+    row = rows[k]
+    row[0], row[1] = tr[0]
+    row[2], row[3] = tr[1]
+    row[4], row[5] = tr[2]
+    row[6], row[7] = tr[3]
+    row[8], row[9] = tr[4]
+    row[10], row[11] = tr[5]
+    row[12] = 1.0 if tr[6] else 0.0
+    row[13], row[14] = u
+    row[15], row[16], row[17] = rate
+    row[18], row[19] = eps
+    row[20], row[21] = z, eta
+    row[22], row[23] = tau1
+    row[24], row[25] = tau2
+    row[26], row[27] = tau3
+
+
+@kernel(I8, ARRAY, I8, P6, vector(4), B6, I8, I8, *floats(7), B1)
+def loop_kernel(
+    kind, params, profile_code, base, trajectory, bound, dt_ns, n,
+    q1, q2, v1, v2, al0, al1, al2, keep,
+):  # fmt: skip
+    """The whole run in compiled code, step by step as `run_stepwise` does it.
+
+    The reference (`cycloid_kernel`), the law (`law_step`), the Euler step of α̃
+    (`alpha_step_kernel`) and the plant's RK4 step (`rk4_profile_kernel`) are the kernels
+    the nodes call; the times are the same integer-nanosecond quotients.
+    """
+    pos = np.empty((n + 1, 2))
+    vel = np.empty((n + 1, 2))
+    ref = np.empty((n + 1, 2))
+    bnd = np.empty((n + 1, 2))
+    eff = np.empty((n, 2))
+    alphas = np.empty((n, 3))
+    rows = np.empty((n if keep else 0, OUTPUT_WIDTH))
+    start, target, duration, rho = trajectory
+    dt = dt_ns / NANOSECONDS_PER_SECOND
+    r0, r1, r2 = 0.0, 0.0, 0.0
+    for k in range(n + 1):
+        stamp = k * dt_ns
+        t = stamp / NANOSECONDS_PER_SECOND
+        p1, p2, dp1, dp2, ddp1, ddp2 = cycloid_kernel(start, target, duration, rho, t)
+        th = bound_kernel(bound, t)
+        pos[k, 0], pos[k, 1], vel[k, 0], vel[k, 1] = q1, q2, v1, v2
+        ref[k, 0], ref[k, 1], bnd[k, 0], bnd[k, 1] = p1, p2, th[0], th[1]
+        if k == n:
+            break
+        if k > 0:
+            gap = (stamp - (k - 1) * dt_ns) / NANOSECONDS_PER_SECOND
+            (al0, al1, al2), _ = alpha_step_kernel(al0, al1, al2, r0, r1, r2, gap)
+        tr, u, rate, eps, z, eta, tau1, tau2, tau3 = law_step(
+            kind, params, t, q1, q2, v1, v2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2
+        )
+        r0, r1, r2 = rate
+        eff[k, 0], eff[k, 1] = u
+        alphas[k, 0], alphas[k, 1], alphas[k, 2] = al0, al1, al2
+        if keep:
+            _store_output(rows, k, tr, u, rate, eps, z, eta, tau1, tau2, tau3)
+        q1, q2, v1, v2 = rk4_profile_kernel(profile_code, base, t, dt, q1, q2, v1, v2, u[0], u[1])
+    return pos, vel, ref, bnd, eff, alphas, rows

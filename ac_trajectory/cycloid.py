@@ -2,6 +2,8 @@
 
 The main boom moves from q01 to qd1 in td seconds on a cycloid; the auxiliary boom
 keeps the container upright, P2 = ρ − P1.  After td the reference rests at the target.
+The equations are one compiled kernel (`cycloid_kernel`), which the compiled offline loop
+calls too.
 """
 
 from __future__ import annotations
@@ -10,9 +12,27 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
+from ac_common.compiled import floats, kernel
 from ac_common.types import ReferenceSample
 
 TWO_PI = 2.0 * math.pi
+
+
+@kernel(*floats(5))
+def cycloid_kernel(start, target, duration, rho, t):
+    """(P1, P2, Ṗ1, Ṗ2, P̈1, P̈2) at t of the move `start` → `target` in `duration` (Eqs. 2–6)."""
+    span = target - start
+    td = duration
+    if t >= td:
+        p1, v1, a1 = target, 0.0, 0.0
+    elif t <= 0.0:
+        p1, v1, a1 = start, 0.0, 0.0
+    else:
+        phase = TWO_PI * t / td
+        p1 = span * (t / td - math.sin(phase) / TWO_PI) + start
+        v1 = span / td * (1.0 - math.cos(phase))
+        a1 = TWO_PI * span / (td * td) * math.sin(phase)
+    return (p1, rho - p1, v1, -v1, a1, -a1)
 
 
 @dataclass(frozen=True)
@@ -52,20 +72,19 @@ class CycloidTrajectory:
         ----------
         Eqs. 2–6.
         """
-        p1, v1, a1 = self.main_boom(t)
-        return ReferenceSample((p1, self.rho - p1), (v1, -v1), (a1, -a1))
+        p1, p2, v1, v2, a1, a2 = cycloid_kernel(
+            self.start, self.target, self.duration, self.rho, t
+        )
+        return ReferenceSample((p1, p2), (v1, v2), (a1, a2))
 
     def main_boom(self, t: float) -> Tuple[float, float, float]:
         """P1, Ṗ1, P̈1 (Eqs. 4–6)."""
-        span = self.target - self.start
-        td = self.duration
-        if t >= td:
-            return self.target, 0.0, 0.0
-        if t <= 0.0:
-            return self.start, 0.0, 0.0
-        phase = TWO_PI * t / td
-        return (
-            span * (t / td - math.sin(phase) / TWO_PI) + self.start,
-            span / td * (1.0 - math.cos(phase)),
-            TWO_PI * span / (td * td) * math.sin(phase),
+        p1, _, v1, _, a1, _ = cycloid_kernel(
+            self.start, self.target, self.duration, self.rho, t
         )
+        return p1, v1, a1
+
+    @property
+    def vector(self) -> Tuple[float, float, float, float]:
+        """(q01, qd1, td, ρ) as floats: the arguments of `cycloid_kernel` before t."""
+        return (float(self.start), float(self.target), float(self.duration), float(self.rho))

@@ -26,6 +26,7 @@ ROSDEP_KEYS = {
     'matplotlib': 'python3-matplotlib',
     'mcap': 'mcap-ros2-support',
     'mcap_ros2': 'mcap-ros2-support',
+    'numba': 'python3-numba',
     'numpy': 'python3-numpy',
     'rcl_interfaces': 'rcl_interfaces',
     'rclpy': 'rclpy',

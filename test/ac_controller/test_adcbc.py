@@ -208,6 +208,18 @@ def test_robust_false_is_plain_cbc():
     np.testing.assert_allclose(plain.effort, np.add(full.tau1, full.tau2), rtol=1e-14)
 
 
+@pytest.mark.parametrize('seed', [12, 13])
+def test_the_law_is_the_transform_then_the_effort(seed):
+    """AdcbcLaw's one kernel call == diffeomorphism, then constraint_based_effort (==).
+
+    The same compiled functions, called from Python one at a time or from the law's step.
+    """
+    law = AdcbcLaw()
+    for t, q, dq, ref in random_inside_states(seed, count=20, ratio=1.2):
+        alpha = (0.2, 0.05, 0.3)
+        assert law(t, q, dq, ref, alpha) == law_at(t, q, dq, ref, alpha=alpha)
+
+
 # --- τ3, η and the adaptive law (Eqs. 28–34) -------------------------------------------
 
 

@@ -449,6 +449,34 @@ def test_nominal_profile_returns_base(t):
     assert nominal_profile()(t) == NOMINAL_PARAMETERS
 
 
+@pytest.mark.parametrize('profile_name', sorted(UNCERTAINTY_PROFILES))
+def test_a_step_with_the_compiled_profile_equals_one_with_the_profile_called(profile_name):
+    """The profile evaluated inside the RK4 kernel, or called from Python at t, t + dt/2 and
+    t + dt: the same step, bit for bit (the stage times are computed alike).
+    """
+    base = PARAMETER_SETS['arbitrary']
+    profile = make_profile(profile_name, base)
+
+    def called(t):
+        return profile(t)
+
+    state = CraneState(0.3, 1.9, 0.02, -0.01)
+    for k in range(300):
+        t = k * 7e-3 + 0.1
+        u = np.array(gravity_vector(base, state.q1, state.q2)) * 1.01  # a slow drift
+        compiled = rk4_step(profile, t, 7e-3, state, *u)
+        assert compiled == rk4_step(called, t, 7e-3, state, *u), k
+        state = compiled
+    assert all(math.isfinite(v) for v in (state.q1, state.q2, state.dq1, state.dq2))
+
+
+def test_the_parameter_vector_is_in_the_kernels_order():
+    p = CraneParameters(201, 1001, 401, 15.5, 4.5, 9.8)
+    assert p.vector == (201.0, 1001.0, 401.0, 15.5, 4.5, 9.8)
+    assert all(type(v) is float for v in p.vector)
+    assert CraneParameters(*p.vector) == p
+
+
 def test_unknown_profile_lists_known_names():
     with pytest.raises(ValueError, match='paper_sec52') as info:
         make_profile('sec53')
