@@ -20,7 +20,7 @@ setup(
     python_requires='>=3.10',
     # rclpy and the message packages come from a ROS 2 Jazzy install, or on a bare
     # machine from PyPI: pip install "ac_adcbc[ros]".
-    install_requires=['setuptools', 'numpy', 'scipy', 'pyyaml', 'tqdm'],
+    install_requires=['setuptools', 'numpy', 'numba', 'scipy', 'pyyaml', 'tqdm'],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'analysis': ['matplotlib', 'mcap', 'mcap-ros2-support', 'zstandard'],
@@ -44,6 +44,7 @@ setup(
             'ac_sim = ac_sim.sim_node:main',
             'ac_trajectory = ac_trajectory.trajectory_node:main',
             'ac_controller = ac_controller.controller_node:main',
+            'ac_stack = ac_stack.stack_node:main',
             'ac_record = ac_bag.record_node:main',
             'ac_replay = ac_bag.replay_node:main',
             'ac_analyze = ac_analysis.analyze:main',

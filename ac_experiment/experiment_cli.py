@@ -1,11 +1,12 @@
 """`ac_experiment`: run the paper's experiments through the node graph and report.
 
     ac_experiment list
-    ac_experiment run <name> [--out DIR] [--jobs N] [--duration S] [--overwrite]
+    ac_experiment run <name> [--out DIR] [--jobs N] [--duration S] [--overwrite] [--composed]
 
 Every run's parameters are checked first, before anything starts or any file is touched.
 For each run it starts the three nodes and the recorder as separate processes on a ROS
-domain of the run's own, waits for the end, stops them cleanly and analyses the bag.
+domain of the run's own, waits for the end, stops them cleanly and analyses the bag
+(`--composed`: the three nodes as one `ac_stack` process, for speed).
 Independent runs go in parallel (one per core by default).  Output under
 `<out>/<name>/`: one bag per run, `logs/`, `metrics.json`, `report.md` and the figures.
 Existing outputs are refused; `--overwrite` removes exactly those (files of a user's own
@@ -40,10 +41,11 @@ from ac_experiment.experiments import (
     load_experiment,
     with_duration,
 )
-from ac_experiment.graph import NODE_MODULES, GraphSpec, run_graph
+from ac_experiment.graph import NODE_MODULES, PLANT_PROCESS, STACK_PROCESS, GraphSpec, run_graph
 from ac_experiment.outputs import OutputError, Outputs, prepare
 
 LOGGED_PROCESSES = tuple(NODE_MODULES) + (
+    STACK_PROCESS,
     'ac_record',
 )  # run_graph writes logs/<run>/<process>.log
 
@@ -79,8 +81,10 @@ class Progress:
         durations: Dict[str, float],
         stream: Optional[TextIO] = None,
         clock: Callable[[], float] = time.monotonic,
+        plant_process: str = PLANT_PROCESS,
     ):
         self.runs, self.out_dir, self.durations = runs, out_dir, durations
+        self.plant_log = f'{plant_process}.log'  # where the plant's progress lines go
         self.done: Dict[str, str] = {}
         self.started: Dict[str, bool] = {}
         self.stream = stream if stream is not None else sys.stderr
@@ -99,7 +103,7 @@ class Progress:
         self._last_print: Optional[float] = None  # the first call prints
 
     def simulated(self, run: Run) -> float:
-        log = self.out_dir / 'logs' / bag_name(run) / 'ac_sim.log'
+        log = self.out_dir / 'logs' / bag_name(run) / self.plant_log
         try:
             matches = PROGRESS.findall(log.read_text(errors='replace'))
         except OSError:
@@ -190,7 +194,12 @@ def experiment_outputs(experiment: Experiment, out_dir: Path) -> Outputs:
 
 
 def run_experiment(
-    name: str, out: Path, jobs: int, duration: Optional[float], overwrite: bool = False
+    name: str,
+    out: Path,
+    jobs: int,
+    duration: Optional[float],
+    overwrite: bool = False,
+    composed: bool = False,
 ) -> int:
     experiment = load_experiment(name)
     check_runs(experiment, duration)
@@ -205,7 +214,9 @@ def run_experiment(
         release(domains.values())
         raise
     durations = {r.run_id: run_duration(r, duration) for r in runs}
-    progress = Progress(runs, out_dir, durations)
+    progress = Progress(
+        runs, out_dir, durations, plant_process=STACK_PROCESS if composed else PLANT_PROCESS
+    )
     metrics: Dict[str, Dict[str, Any]] = {}
     bags: Dict[str, Path] = {}
     failures: Dict[str, str] = {}
@@ -229,6 +240,7 @@ def run_experiment(
                 log_dir=out_dir / 'logs' / bag_name(run),
                 domain_id=domains[run.run_id],
                 timeout_sec=120.0 + 20.0 * durations[run.run_id],
+                composed=composed,
             )
         )
         if not result.ok:
@@ -318,6 +330,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         help='replace what an earlier run wrote to <out>/<name> (bags, logs, metrics.json, '
         'report.md, figures); other files stay',
     )
+    run.add_argument(
+        '--composed',
+        action='store_true',
+        help='run the three nodes of each run in one process (ac_stack): faster, the same '
+        'numbers (default: three processes)',
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if args.command == 'run' and args.jobs < 1:
@@ -327,7 +345,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             for name in available():
                 print(f'{name:10} {load_experiment(name).description}')
             return 0
-        return run_experiment(args.name, args.out, args.jobs, args.duration, args.overwrite)
+        return run_experiment(
+            args.name, args.out, args.jobs, args.duration, args.overwrite, args.composed
+        )
     except (ExperimentError, OutputError, NoFreeDomain) as exc:
         print(f'ac_experiment: {exc}', file=sys.stderr)
         return 2

@@ -4,7 +4,8 @@ This is what `launch/ac_adcbc.launch.py` does on a ROS install, for machines wit
 ros2launch: each node is `python -m <module> --ros-args --params-file ... -p ...`, on a
 ROS domain of its own, with DDS discovery kept on this machine unless the caller's
 environment says otherwise.  The plant ends the run by exiting after its last step; the
-other nodes (and the recorder, last, so it drains everything) then get SIGINT.
+other nodes (and the recorder, last, so it drains everything) then get SIGINT.  Composed
+(`GraphSpec.composed`), the three nodes are one `ac_stack` process, which ends the run.
 """
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ NODE_MODULES = {
     'ac_controller': 'ac_controller.controller_node',
 }
 RECORDER_MODULE = 'ac_bag.record_node'
+STACK_MODULE = 'ac_stack.stack_node'
+STACK_PROCESS = 'ac_stack'  # the composed process's name in exit codes and log files
+PLANT_PROCESS = 'ac_sim'
 
 
 def graph_environment(
@@ -62,6 +66,24 @@ def node_command(
     return cmd
 
 
+def stack_command(
+    params_file: Optional[Path] = None,
+    overrides: Optional[Mapping[str, Mapping[str, object]]] = None,
+    wait_for_observers: int = 0,
+) -> List[str]:
+    """`python -m ac_stack.stack_node …`: each override names its node (`-p ac_sim:dt:=…`)."""
+    cmd = [sys.executable, '-m', STACK_MODULE]
+    if wait_for_observers:
+        cmd += ['--wait-for-observers', str(wait_for_observers)]
+    cmd.append('--ros-args')
+    if params_file is not None:
+        cmd += ['--params-file', str(params_file)]
+    for node, values in (overrides or {}).items():
+        for name, value in values.items():
+            cmd += ['-p', f'{node}:{name}:={ros_value(value)}']
+    return cmd
+
+
 @dataclass
 class GraphResult:
     """Exit codes by process name, wall time of the run, and where the logs are."""
@@ -94,7 +116,10 @@ class GraphResult:
 
 @dataclass
 class GraphSpec:
-    """One run: a params file, per-node overrides, and whether to record."""
+    """One run: a params file, per-node overrides, whether to record, and how to run the nodes.
+
+    `composed` runs the three nodes in one `ac_stack` process instead of three.
+    """
 
     params_file: Optional[Path] = None
     overrides: Dict[str, Dict[str, object]] = field(default_factory=dict)
@@ -102,6 +127,7 @@ class GraphSpec:
     log_dir: Path = Path('log')
     domain_id: Optional[int] = None
     timeout_sec: float = 600.0
+    composed: bool = False
 
 
 def _stop(proc: subprocess.Popen, timeout_sec: float = 15.0) -> Optional[int]:
@@ -118,7 +144,10 @@ def _stop(proc: subprocess.Popen, timeout_sec: float = 15.0) -> Optional[int]:
 def run_graph(
     spec: GraphSpec, nodes: Sequence[str] = ('ac_trajectory', 'ac_controller', 'ac_sim')
 ) -> GraphResult:
-    """Run the graph until the plant exits (or the timeout), then stop everything."""
+    """Run the graph until the plant exits (or the timeout), then stop everything.
+
+    `nodes` is the start order of the separate processes; a composed run starts one.
+    """
     env = graph_environment(spec.domain_id)
     spec.log_dir.mkdir(parents=True, exist_ok=True)
     procs: Dict[str, subprocess.Popen] = {}
@@ -146,11 +175,16 @@ def run_graph(
                 'use_sim_time:=true',
             ]
             start('ac_record', recorder)
-        for name in nodes:
-            start(name, node_command(name, spec.params_file, spec.overrides.get(name)))
-        sim = procs['ac_sim']
+        if spec.composed:
+            # The recorder must match before the loop starts: the stack's own nodes match at once.
+            observers = 1 if spec.bag_dir is not None else 0
+            start(STACK_PROCESS, stack_command(spec.params_file, spec.overrides, observers))
+        else:
+            for name in nodes:
+                start(name, node_command(name, spec.params_file, spec.overrides.get(name)))
+        plant = procs[STACK_PROCESS if spec.composed else PLANT_PROCESS]
         try:
-            sim.wait(timeout=spec.timeout_sec)
+            plant.wait(timeout=spec.timeout_sec)
         except subprocess.TimeoutExpired:
             timed_out = True
         wall = time.monotonic() - t0

@@ -1,7 +1,7 @@
 """`ac_run`: one scenario through the three nodes as processes, recorded and analysed.
 
     ac_run [--params-file config/sec52.yaml] [--name sec52] [--out bags] [--duration S]
-           [--overwrite]
+           [--overwrite] [--composed]
 
 Checks the params file and every parameter (as the nodes will, and what only the whole
 run knows) before anything starts or any file is touched.  Then starts the recorder,
@@ -11,6 +11,7 @@ plant to finish, stops the others with SIGINT, then writes `<out>/<name>/metrics
 and `<out>/<name>/plot.png` and prints the metrics.  An existing `<out>/<name>` is
 refused; `--overwrite` removes only what ac_run wrote there (the bag, metrics.json,
 plot.png) and refuses a directory that holds anything else.  Bad input: one line, rc 2.
+`--composed` runs the three nodes in one `ac_stack` process instead (faster; same numbers).
 """
 
 from __future__ import annotations
@@ -68,6 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         '--timeout', type=float, default=900.0, help='wall-time limit of the run [s]'
     )
+    parser.add_argument(
+        '--composed',
+        action='store_true',
+        help='run the three nodes in one process (ac_stack) instead of three: faster, '
+        'the same numbers',
+    )
     return parser
 
 
@@ -118,6 +125,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             log_dir=args.out / f'{args.name}.log',
             domain_id=domain,
             timeout_sec=args.timeout,
+            composed=args.composed,
         )
     )
     print(

@@ -3,11 +3,13 @@
 Plant, trajectory, controller (and optionally the recorder), all from one params file.
 
     ros2 launch ac_adcbc ac_adcbc.launch.py [params_file:=FILE] [record:=true] [bag:=DIR]
-        [duration:=S]
+        [duration:=S] [composed:=true]
 
 The plant ends the run by exiting after its last step; the launch then shuts down the
-other nodes, so the recorder closes its bag cleanly.  The bag is named like rosbag2's
-default (rosbag2_YYYY_MM_DD-HH_MM_SS) unless `bag:=` says otherwise.  A recorder that
+other nodes, so the recorder closes its bag cleanly.  `composed:=true` starts the three
+nodes as one process, the `ac_stack` executable, with the same params file; it ends the
+run as the plant does.  The bag is named like rosbag2's default
+(rosbag2_YYYY_MM_DD-HH_MM_SS) unless `bag:=` says otherwise.  A recorder that
 exits with an error (an existing bag directory, a full disk) shuts the launch down, and
 the launch exits non-zero: a run that is not recorded is not carried on.  Without ROS,
 `ac_run` does the same.
@@ -16,16 +18,20 @@ the launch exits non-zero: a run that is not recorded is not carried on.  Withou
 import time
 
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
-from launch.conditions import IfCondition
+from launch.conditions import IfCondition, UnlessCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import (
+    AndSubstitution,
     EqualsSubstitution,
+    IfElseSubstitution,
     LaunchConfiguration,
     NotEqualsSubstitution,
+    NotSubstitution,
     PathJoinSubstitution,
 )
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import Parameter
 from launch_ros.substitutions import FindPackageShare
 
 from launch import LaunchDescription
@@ -66,9 +72,42 @@ def exit_handler(name: str, consequence: str, end_of_run: bool):
     return on_exit
 
 
+def composed_stacks(params_file, duration, composed, record):
+    """`ac_stack` with and without duration:=, for composed:=true.
+
+    No node name: `-r __node:=` would rename all three nodes.  The duration is a
+    node-prefixed `-p` after the params file, so it reaches ac_sim only and wins.
+    """
+    common = dict(
+        package='ac_adcbc',
+        executable='ac_stack',
+        output='screen',
+        # The recorder must match before the loop starts (the stack's nodes match at once).
+        arguments=['--wait-for-observers', IfElseSubstitution(record, '1', '0')],
+    )
+    return [
+        Node(
+            **common,
+            parameters=[params_file, {'use_sim_time': True}],
+            condition=IfCondition(AndSubstitution(composed, EqualsSubstitution(duration, ''))),
+        ),
+        Node(
+            **common,
+            parameters=[
+                params_file,
+                {'use_sim_time': True},
+                Parameter('ac_sim:duration', duration, value_type=float),
+            ],
+            condition=IfCondition(AndSubstitution(composed, NotEqualsSubstitution(duration, ''))),
+        ),
+    ]
+
+
 def generate_launch_description():
     params_file = LaunchConfiguration('params_file')
     duration = LaunchConfiguration('duration')
+    composed = LaunchConfiguration('composed')
+    separate = NotSubstitution(composed)
     sim_time = {'use_sim_time': True}
     # One plant or the other runs: duration:= given (it overrides the params file's) or not.
     sims = [
@@ -78,7 +117,7 @@ def generate_launch_description():
             name='ac_sim',
             output='screen',
             parameters=[params_file, sim_time],
-            condition=IfCondition(EqualsSubstitution(duration, '')),
+            condition=IfCondition(AndSubstitution(separate, EqualsSubstitution(duration, ''))),
         ),
         Node(
             package='ac_adcbc',
@@ -86,9 +125,10 @@ def generate_launch_description():
             name='ac_sim',
             output='screen',
             parameters=[params_file, sim_time, {'duration': duration}],
-            condition=IfCondition(NotEqualsSubstitution(duration, '')),
+            condition=IfCondition(AndSubstitution(separate, NotEqualsSubstitution(duration, ''))),
         ),
     ]
+    stacks = composed_stacks(params_file, duration, composed, LaunchConfiguration('record'))
     recorder = Node(
         package='ac_adcbc',
         executable='ac_record',
@@ -120,6 +160,11 @@ def generate_launch_description():
                 default_value='',
                 description="simulated seconds to run (default: the params file's duration)",
             ),
+            DeclareLaunchArgument(
+                'composed',
+                default_value='false',
+                description='run the three nodes in one process (ac_stack) instead of three',
+            ),
             recorder,
             Node(
                 package='ac_adcbc',
@@ -127,6 +172,7 @@ def generate_launch_description():
                 name='ac_trajectory',
                 output='screen',
                 parameters=[params_file, sim_time],
+                condition=UnlessCondition(composed),
             ),
             Node(
                 package='ac_adcbc',
@@ -134,18 +180,19 @@ def generate_launch_description():
                 name='ac_controller',
                 output='screen',
                 parameters=[params_file, sim_time],
+                condition=UnlessCondition(composed),
             ),
             *sims,
+            *stacks,
             *[
                 RegisterEventHandler(
                     OnProcessExit(
-                        target_action=sim,
-                        on_exit=exit_handler(
-                            'ac_sim', 'the run did not complete', end_of_run=True
-                        ),
+                        target_action=plant,
+                        on_exit=exit_handler(name, 'the run did not complete', end_of_run=True),
                     )
                 )
-                for sim in sims
+                for name, plant in [('ac_sim', sim) for sim in sims]
+                + [('ac_stack', stack) for stack in stacks]
             ],
             RegisterEventHandler(
                 OnProcessExit(

@@ -21,6 +21,7 @@ PACKAGES = (
     'ac_analysis',
     'ac_bag',
     'ac_experiment',
+    'ac_stack',
 )
 
 

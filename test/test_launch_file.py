@@ -2,7 +2,8 @@
 
 ros2launch is not installable here, so its API is stood in for by recording stubs: the
 file must import only names the real API has (the stubs define exactly those) and build
-the nodes a user expects, with the params file and sim time.
+the nodes a user expects, with the params file and sim time.  The conditions are evaluated
+here with launch's rules, to see which processes a set of launch arguments starts.
 """
 
 import importlib.util
@@ -30,18 +31,24 @@ API = {
         'OpaqueFunction',
         'RegisterEventHandler',
     ],
-    'launch.conditions': ['IfCondition'],
+    'launch.conditions': ['IfCondition', 'UnlessCondition'],
     'launch.event_handlers': ['OnProcessExit'],
     'launch.events': ['Shutdown'],
     'launch.substitutions': [
+        'AndSubstitution',
         'EqualsSubstitution',
+        'IfElseSubstitution',
         'LaunchConfiguration',
         'NotEqualsSubstitution',
+        'NotSubstitution',
         'PathJoinSubstitution',
     ],
     'launch_ros.actions': ['Node'],
+    'launch_ros.parameter_descriptions': ['Parameter'],
     'launch_ros.substitutions': ['FindPackageShare'],
 }
+LOOP_NODES = ('ac_sim', 'ac_trajectory', 'ac_controller')
+DEFAULTS = {'record': 'false', 'duration': '', 'composed': 'false'}
 
 
 @pytest.fixture
@@ -88,22 +95,116 @@ def arguments_of(actions):
     return {a.args[0]: a.kwargs for a in actions if kind(a) == 'DeclareLaunchArgument'}
 
 
+def value(sub, config):
+    """A substitution's text under the launch arguments `config`, by launch's rules."""
+    if isinstance(sub, str):
+        return sub
+    if isinstance(sub, list):
+        return ''.join(value(s, config) for s in sub)
+    name, args = kind(sub), sub.args
+    if name == 'LaunchConfiguration':
+        return config[args[0]]
+    if name in ('EqualsSubstitution', 'NotEqualsSubstitution'):
+        equal = value(args[0], config) == value(args[1], config)
+        return str(equal == (name == 'EqualsSubstitution')).lower()
+    if name == 'AndSubstitution':
+        return str(truth(args[0], config) and truth(args[1], config)).lower()
+    if name == 'NotSubstitution':
+        return str(not truth(args[0], config)).lower()
+    if name == 'IfElseSubstitution':
+        return value(args[1] if truth(args[0], config) else args[2], config)
+    raise AssertionError(f'no rule for {name}')
+
+
+def truth(sub, config) -> bool:
+    """True or false as launch's evaluate_condition_expression reads it (true/1, false/0)."""
+    text = value(sub, config).strip().lower()
+    assert text in ('true', '1', 'false', '0'), text
+    return text in ('true', '1')
+
+
+def started(actions, **arguments):
+    """The Node actions whose condition holds for these launch arguments (defaults else)."""
+    config = dict(DEFAULTS, **arguments)
+    out = []
+    for node in (a for a in actions if kind(a) == 'Node'):
+        condition = node.kwargs.get('condition')
+        if condition is None:
+            out.append(node)
+            continue
+        holds = truth(condition.args[0], config)
+        if holds == (kind(condition) == 'IfCondition'):
+            out.append(node)
+    return out
+
+
 def test_launches_the_three_nodes_and_optionally_the_recorder(description):
     actions = description.args[0]
     nodes = nodes_of(actions)
-    assert set(nodes) == {'ac_sim', 'ac_trajectory', 'ac_controller', 'ac_record'}
-    for name in ('ac_sim', 'ac_trajectory', 'ac_controller'):
+    assert set(nodes) == {'ac_sim', 'ac_trajectory', 'ac_controller', 'ac_record', 'ac_stack'}
+    for name in LOOP_NODES + ('ac_stack',):
         for node in nodes[name]:
             params = node.kwargs['parameters']
             assert kind(params[0]) == 'LaunchConfiguration' and params[0].args == ('params_file',)
             assert {'use_sim_time': True} in params
             assert node.kwargs['package'] == 'ac_adcbc'
     assert kind(nodes['ac_record'][0].kwargs['condition']) == 'IfCondition'
-    assert set(arguments_of(actions)) == {'params_file', 'record', 'bag', 'duration'}
+    assert set(arguments_of(actions)) == {'params_file', 'record', 'bag', 'duration', 'composed'}
+    assert arguments_of(actions)['composed']['default_value'] == 'false'
     handlers = handlers_of(actions)
-    for sim in nodes['ac_sim']:  # the plant's exit ends the launch, whichever plant runs
-        assert id(sim) in handlers
+    for plant in nodes['ac_sim'] + nodes['ac_stack']:  # the run's end ends the launch
+        assert id(plant) in handlers
     assert id(nodes['ac_record'][0]) in handlers
+
+
+@pytest.mark.parametrize('record', ['false', 'true'])
+@pytest.mark.parametrize('duration', ['', '6.0'])
+def test_by_default_the_three_nodes_run_as_processes_of_their_own(description, record, duration):
+    executables = [
+        n.kwargs['executable']
+        for n in started(description.args[0], record=record, duration=duration)
+    ]
+    recorder = ['ac_record'] if record == 'true' else []
+    assert sorted(executables) == sorted(list(LOOP_NODES) + recorder)
+
+
+@pytest.mark.parametrize('record', ['false', 'true'])
+@pytest.mark.parametrize('duration', ['', '6.0'])
+def test_composed_starts_one_ac_stack_instead_of_the_three_nodes(description, record, duration):
+    """composed:=true: ac_stack alone (and the recorder), with the params file and sim time.
+
+    It gets no node name, which would rename all three nodes; it waits for the recorder.
+    """
+    actions = description.args[0]
+    run = started(actions, composed='true', record=record, duration=duration)
+    recorder = ['ac_record'] if record == 'true' else []
+    assert sorted(n.kwargs['executable'] for n in run) == sorted(['ac_stack'] + recorder)
+    stack = next(n for n in run if n.kwargs['executable'] == 'ac_stack')
+    assert 'name' not in stack.kwargs
+    wait = stack.kwargs['arguments']
+    assert wait[0] == '--wait-for-observers'
+    assert value(wait[1], dict(DEFAULTS, record=record)) == ('1' if record == 'true' else '0')
+    params = stack.kwargs['parameters']
+    assert kind(params[0]) == 'LaunchConfiguration' and params[0].args == ('params_file',)
+    assert {'use_sim_time': True} in params
+
+
+def test_composed_duration_reaches_the_plant_alone_after_the_params_file(description):
+    """duration:= as `-p ac_sim:duration:=S` (a float), after the params file so it wins."""
+    actions = description.args[0]
+    with_duration = started(actions, composed='true', duration='6.0')
+    without = started(actions, composed='true')
+    (stack,) = with_duration
+    (plain,) = without
+    assert stack is not plain
+    params = stack.kwargs['parameters']
+    given = [i for i, p in enumerate(params) if kind(p) == 'Parameter']
+    assert len(given) == 1 and given[0] > 0
+    rule = params[given[0]]
+    assert rule.args[0] == 'ac_sim:duration'
+    assert kind(rule.args[1]) == 'LaunchConfiguration' and rule.args[1].args == ('duration',)
+    assert rule.kwargs['value_type'] is float
+    assert not any(kind(p) == 'Parameter' for p in plain.kwargs['parameters'])
 
 
 def test_duration_argument_reaches_the_plant_only_when_given(description):
@@ -115,11 +216,15 @@ def test_duration_argument_reaches_the_plant_only_when_given(description):
     assert arguments_of(actions)['duration']['default_value'] == ''
     by_condition = {}
     for sim in nodes_of(actions)['ac_sim']:
-        test = sim.kwargs['condition'].args[0]
+        separate, test = sim.kwargs['condition'].args[0].args  # AndSubstitution
+        assert kind(separate) == 'NotSubstitution'
         left, right = test.args
         assert kind(left) == 'LaunchConfiguration' and left.args == ('duration',) and right == ''
         by_condition[kind(test)] = sim.kwargs['parameters']
     assert set(by_condition) == {'EqualsSubstitution', 'NotEqualsSubstitution'}
+    assert [
+        n.kwargs['parameters'] for n in started(actions) if n.kwargs['executable'] == 'ac_sim'
+    ] == [by_condition['EqualsSubstitution']]
     assert not any(
         'duration' in p for p in by_condition['EqualsSubstitution'] if isinstance(p, dict)
     )
@@ -183,9 +288,15 @@ def test_a_recorder_that_exits_cleanly_changes_nothing(description):
     assert not on_exit_of(description, 'ac_record')(Exited(0), None)
 
 
-def test_the_plant_ends_the_launch_and_a_failing_plant_fails_it(description):
-    done = on_exit_of(description, 'ac_sim')(Exited(0), None)
-    assert [kind(e) for e in done] == ['EmitEvent'] and kind(done[0].kwargs['event']) == 'Shutdown'
-    failed = on_exit_of(description, 'ac_sim')(Exited(2), None)
-    assert [kind(e) for e in failed] == ['EmitEvent', 'OpaqueFunction']
-    assert 'ac_sim' in failed[0].kwargs['event'].kwargs['reason']
+@pytest.mark.parametrize('plant', ['ac_sim', 'ac_stack'])
+def test_the_plant_ends_the_launch_and_a_failing_plant_fails_it(description, plant):
+    """Composed, ac_stack ends the run as the plant does: each of its two variants too."""
+    actions = description.args[0]
+    for node in nodes_of(actions)[plant]:
+        on_exit = handlers_of(actions)[id(node)].kwargs['on_exit']
+        done = on_exit(Exited(0), None)
+        assert [kind(e) for e in done] == ['EmitEvent']
+        assert kind(done[0].kwargs['event']) == 'Shutdown'
+        failed = on_exit(Exited(2), None)
+        assert [kind(e) for e in failed] == ['EmitEvent', 'OpaqueFunction']
+        assert plant in failed[0].kwargs['event'].kwargs['reason']

@@ -17,6 +17,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 NODES = ('ac_sim', 'ac_trajectory', 'ac_controller')
+COMPOSED = ('ac_stack',)  # the three nodes in one process
 TOOLS = ('ac_record', 'ac_replay', 'ac_analyze', 'ac_run', 'ac_experiment')
 
 
@@ -88,7 +89,7 @@ def test_ament_index_resolves_the_package(workspace):
     assert (Path(share) / 'config' / 'sec52.yaml').is_file()
     assert (Path(share) / 'config' / 'experiments' / 'paper.yaml').is_file()
     assert (Path(share) / 'launch' / 'ac_adcbc.launch.py').is_file()
-    for exe in NODES + TOOLS:
+    for exe in NODES + COMPOSED + TOOLS:
         path = Path(prefix) / 'lib' / 'ac_adcbc' / exe
         assert path.is_file() and os.access(path, os.X_OK), path
 
@@ -131,7 +132,7 @@ def test_installed_executables_run_a_short_scenario(workspace, tmp_path):
 def test_installed_tools_start(workspace):
     env = install_env(workspace)
     lib = workspace / 'install' / 'ac_adcbc' / 'lib' / 'ac_adcbc'
-    for exe in TOOLS:
+    for exe in TOOLS + COMPOSED:
         out = subprocess.run(
             [str(lib / exe), '--help'], env=env, capture_output=True, text=True, timeout=60
         )

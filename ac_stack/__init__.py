@@ -1,0 +1,1 @@
+"""The stack's three nodes composed in one process (`ac_stack`)."""
