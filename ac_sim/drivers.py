@@ -5,9 +5,10 @@ No ROS import.  Times are steady-clock nanoseconds passed in by the caller.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Callable, Optional, Sequence, Tuple
 
 from ac_common.crane_model import CranePlant
 from ac_common.types import Vector2
@@ -16,6 +17,13 @@ from ac_sim.plant_guard import add, saturate
 
 REPORT_PERIOD_NS = 1_000_000_000  # /diagnostics period (wall in realtime, simulated in lockstep)
 MAX_CATCH_UP = 50  # realtime: steps run at once after a late tick; more lag is dropped (overrun)
+# Realtime: a timed wait wakes 50–150 µs late here (timer slack 1 ns), so the plant sleeps
+# until SLEEP_MARGIN_NS before a step is due, then polls its executor (a poll and the
+# callback it runs take 30–100 µs) until POLL_GUARD_NS before, and waits out the rest in a
+# tight loop.  A wider margin burns CPU the other nodes need: 300 µs made the latency
+# worse on a busy 2-core machine, and no better under SCHED_FIFO.
+SLEEP_MARGIN_NS = 200_000
+POLL_GUARD_NS = 100_000
 
 
 @dataclass(frozen=True)
@@ -140,6 +148,10 @@ class RealtimeSchedule:
         """True when step `step_index` → `step_index` + 1 is due at `now_ns`."""
         return step_index < (now_ns - self.t0_ns) // self.dt_ns
 
+    def next_due_ns(self, step_index: int) -> int:
+        """The steady time step `step_index` → `step_index` + 1 is due: t0 + (k+1)·dt."""
+        return self.t0_ns + (step_index + 1) * self.dt_ns
+
     def record(self, now_ns: int, step_index: int) -> Tuple[float, Optional[float]]:
         """Book a step run at `now_ns`.
 
@@ -164,3 +176,124 @@ class RealtimeSchedule:
         self.dropped_steps += behind
         self.t0_ns += behind * self.dt_ns
         return behind
+
+
+class WaitAction(enum.Enum):
+    """What the realtime loop does next to take a step exactly when it is due."""
+
+    SLEEP = 'sleep'  # wait for events, at most the time given
+    POLL = 'poll'  # handle the events already there, without waiting
+    SPIN = 'spin'  # wait in a tight loop, events left for after the step
+    STEP = 'step'  # the step is due: take it now
+
+
+def wait_action(
+    now_ns: int,
+    due_ns: int,
+    sleep_margin_ns: int = SLEEP_MARGIN_NS,
+    poll_guard_ns: int = POLL_GUARD_NS,
+) -> Tuple[WaitAction, int]:
+    """The sleep/poll/spin split before a deadline.
+
+    Parameters
+    ----------
+    now_ns, due_ns
+        Steady time now and when the next step is due [ns].
+    sleep_margin_ns
+        Stop sleeping this long before the deadline (a wake-up comes late).
+    poll_guard_ns
+        Stop polling this long before it (a poll, or the callback it runs, takes time).
+
+    Returns
+    -------
+    tuple
+        (action, ns): for SLEEP how long to sleep at most, for SPIN how long to spin;
+        0 otherwise.
+    """
+    left = due_ns - now_ns
+    if left <= 0:
+        return WaitAction.STEP, 0
+    if left > sleep_margin_ns:
+        return WaitAction.SLEEP, left - sleep_margin_ns
+    if left > poll_guard_ns:
+        return WaitAction.POLL, 0
+    return WaitAction.SPIN, left
+
+
+class Housekeeping:
+    """Periodic work the realtime loop runs right after a step, where the period has slack.
+
+    An rclpy timer fires at its own phase, and a callback of a few hundred µs that starts
+    just before a deadline makes that step late; 10 graph checks a second are 1 % of the
+    steps.  Here at most one task runs per step, the most overdue first.
+
+    Parameters
+    ----------
+    periods_ns
+        The tasks' periods [ns], by task index.
+    now_ns
+        Steady time the tasks start from: each is first due one period later.
+    """
+
+    def __init__(self, periods_ns: Sequence[int], now_ns: int):
+        self.periods_ns = list(periods_ns)
+        self.next_ns = [now_ns + p for p in self.periods_ns]
+
+    def take_due(self, now_ns: int) -> Optional[int]:
+        """The index of the task to run now (booked again a period later), or None."""
+        due = [i for i, at in enumerate(self.next_ns) if at <= now_ns]
+        if not due:
+            return None
+        task = min(due, key=lambda i: self.next_ns[i])
+        self.next_ns[task] = now_ns + self.periods_ns[task]
+        return task
+
+
+class RealtimeLoop:
+    """The realtime loop's passes towards each step (`wait_action`), and one rule besides.
+
+    Between two steps the loop always handles the events that came meanwhile: a late
+    step (the deadline passed during the last one) first polls once, so that a loop that
+    runs behind still takes the commands in, rather than stepping on stale ones.
+    """
+
+    def __init__(self) -> None:
+        self.polled = True  # events were handled since the last step
+
+    def pass_once(
+        self,
+        clock: Callable[[], int],
+        due_ns: int,
+        wait_for_events: Callable[[float], None],
+        step: Callable[[], None],
+    ) -> WaitAction:
+        """One pass towards the step due at `due_ns`.
+
+        Parameters
+        ----------
+        clock
+            Steady time [ns].
+        due_ns
+            When the next step is due.
+        wait_for_events
+            Handle events, waiting for them at most this long [s] (0: only those there).
+        step
+            Take the step; called once the clock has reached `due_ns`.
+
+        Returns
+        -------
+        WaitAction
+            What the pass did.
+        """
+        action, ns = wait_action(clock(), due_ns)
+        if action is WaitAction.STEP and not self.polled:
+            action, ns = WaitAction.POLL, 0
+        if action is WaitAction.SLEEP or action is WaitAction.POLL:
+            wait_for_events(ns / 1e9)
+            self.polled = True
+            return action
+        while clock() < due_ns:
+            pass  # the last stretch: a sleep would wake too late
+        step()
+        self.polled = False
+        return action

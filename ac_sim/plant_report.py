@@ -5,8 +5,9 @@ The node only packs it into a DiagnosticStatus named DIAGNOSTICS_STATUS.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, List, Tuple
+from typing import TYPE_CHECKING, List, Optional, Tuple
 
 from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
 from ac_sim.drivers import REPORT_PERIOD_NS
@@ -104,10 +105,20 @@ def _timing_values(sup: 'PlantSupervisor') -> List[Tuple[str, str]]:
     ):
         if key != 'command_latency' and not sup.realtime:
             continue
-        stats = window_stats(samples)
+        ordered = sorted(samples)
+        stats = window_stats(ordered)
         for name, value in zip(('mean', 'p99', 'max'), stats or (None, None, None)):
             values.append((f'{key}_{name}_us', 'n/a' if value is None else f'{value:.1f}'))
+        median = median_of_sorted(ordered)
+        values.append((f'{key}_p50_us', 'n/a' if median is None else f'{median:.1f}'))
     return values
+
+
+def median_of_sorted(ordered: List[float]) -> Optional[float]:
+    """The nearest-rank 50th percentile of sorted samples (as window_stats ranks p99)."""
+    if not ordered:
+        return None
+    return ordered[max(1, math.ceil(0.5 * len(ordered))) - 1]
 
 
 def plant_report(sup: 'PlantSupervisor', now_ns: int) -> Report:

@@ -9,16 +9,24 @@
    processes with the same message type (sensor_msgs/JointState out and back, same QoS
    and executor), measured in the same run, and the ratio of the graph's step to one
    ping-pong round trip;
+   composed: the graph composed in one process, the real `ac_stack` executable, wall
+   time per lockstep step as it reports it (a --graph-seconds run, scaled to 60 s);
 4. recorder: `ac_record` as a process, fed the lockstep rate (3000 steps/s × 5 stack
    messages = 15000 msg/s) by a busy loop on five topics: the rate reached, and losses;
 5. realtime: `ac_sim` in realtime mode (dt = 10 ms) held by a stand-in controller in this
-   process: steps taken (and scheduled, dropped ones included) per wall-clock step;
+   process: steps taken (and scheduled, dropped ones included) per wall-clock step; and
+   the three node processes in realtime mode at 1 kHz: the plant's step jitter (p50, p99,
+   max) and command latency (mean, p99) from its /diagnostics, unloaded and then under a
+   CPU hog (one busy process per core), each on the same graph in the same run, with the
+   default scheduling and with `realtime_priority` (SCHED_FIFO) where the OS allows it;
 6. replay: `ac_replay --rate 4` of a 2 s bag: the received span against the recorded
    span / rate.
-Targets: law ≤ 10 µs, offline ≤ 1.5 s, graph ≤ 1.5 × ping-pong per step, recorder
-≥ 0.9 × 15000 msg/s with nothing lost, realtime 0.7–1.3 steps per wall step, replay
-pacing error ≤ 10 %.  The tests assert only behaviour (nothing lost, order, the watchdog,
-pacing at all); these rates depend on the machine's load, so they are measured here.
+Targets: law ≤ 10 µs, offline ≤ 1.5 s, graph ≤ 1.5 × ping-pong per step, composed
+≤ 150 µs per step (60 s in ≤ 9 s), recorder
+≥ 0.9 × 15000 msg/s with nothing lost, realtime 0.7–1.3 steps per wall step and at
+1 kHz, unloaded, jitter p99 ≤ 200 µs and latency p99 ≤ 1 ms, replay pacing error ≤ 10 %.
+The tests assert only behaviour (nothing lost, order, the watchdog, pacing at all);
+these rates depend on the machine's load, so they are measured here.
 --json writes the figures, their targets and the machine's load to PATH (the README's
 speed table is generated from docs/results/benchmark.json by scripts/update_readme.py).
 """
@@ -30,6 +38,7 @@ import datetime
 import json
 import os
 import platform
+import re
 import signal
 import subprocess
 import sys
@@ -37,7 +46,7 @@ import tempfile
 import time
 import timeit
 from pathlib import Path
-from typing import Any, Dict
+from typing import Any, Dict, Optional
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -53,7 +62,7 @@ from ac_common.interface import JOINT_NAMES  # noqa: E402
 from ac_common.parameter_spec import resolve  # noqa: E402
 from ac_controller.adcbc import AdcbcLaw  # noqa: E402
 from ac_controller.parameters import CONTROLLER_SPECS, build_law  # noqa: E402
-from ac_experiment.graph import graph_environment, node_command  # noqa: E402
+from ac_experiment.graph import graph_environment, node_command, stack_command  # noqa: E402
 from ac_loop.closed_loop import Scenario, run_closed_loop  # noqa: E402
 from ac_sim.plant_guard import safe_effort  # noqa: E402
 from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
@@ -138,6 +147,23 @@ def graph_step_us(seconds: float, separate_processes: bool) -> float:
         for p in peers:
             p.send_signal(signal.SIGINT)
             p.wait(timeout=30)
+
+
+# What ac_stack logs at its end: '5000 steps in 2.10 s of wall time (420 µs per step)'.
+STACK_TIMING = re.compile(r'(\d+) steps in ([0-9.]+) s of wall time')
+
+
+def composed_step_us(seconds: float) -> float:
+    """µs per lockstep step of the real `ac_stack` process, from the timing it logs."""
+    cmd = stack_command(overrides={'ac_sim': {'duration': seconds}})
+    done = subprocess.run(
+        cmd, env=graph_environment(), capture_output=True, text=True, timeout=60 + 10 * seconds
+    )
+    found = STACK_TIMING.findall(done.stdout + done.stderr)
+    if done.returncode != 0 or not found:
+        raise RuntimeError(f'ac_stack exited {done.returncode} without its timing: {done.stderr}')
+    steps, wall = found[-1]
+    return float(wall) / int(steps) * 1e6
 
 
 def make_executor_for(context):
@@ -314,6 +340,141 @@ def realtime_ratio(seconds: float = 3.0):
         rclpy.try_shutdown(context=context)
 
 
+# -- realtime at 1 kHz: the plant's step jitter and command latency ---------------------------
+
+RT_1KHZ_SECONDS = 10.0  # measured per condition: unloaded, then under the CPU hog
+RT_1KHZ_WARM_UP_STEPS = 2000  # discovery and first answers are not the loop's steady state
+RT_PRIORITY = 50  # SCHED_FIFO priority of the fifo conditions (ros2_control's default)
+RT_GOALS = {'jitter_p99_us': 200.0, 'latency_p99_us': 1000.0}  # unloaded
+CPU_HOG = 'while True: pass'
+PLANT_STATUS = 'ac_sim: plant'
+
+
+def _fifo_refused() -> Optional[str]:
+    """Why this process may not use SCHED_FIFO (asked of a child), or None."""
+    probe = 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))'
+    out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True)
+    return None if out.returncode == 0 else (out.stderr.strip().splitlines() or ['?'])[-1]
+
+
+def _start_realtime_graph(priority: int, env) -> Dict[str, subprocess.Popen]:
+    """The three nodes in realtime mode at dt = 1 ms; SCHED_FIFO at `priority` unless 0."""
+    from ac_trajectory.parameters import TRAJECTORY_SPECS
+
+    overrides: Dict[str, Dict[str, Any]] = {
+        'ac_sim': {'mode': 'realtime', 'duration': 4 * RT_1KHZ_SECONDS + 120.0}
+    }
+    procs = {}
+    for name in ('ac_trajectory', 'ac_controller', 'ac_sim'):
+        values = dict(overrides.get(name, {}))
+        preexec = None
+        if priority and (name != 'ac_trajectory' or _declares_priority(TRAJECTORY_SPECS)):
+            values['realtime_priority'] = priority
+        elif priority:  # a node without the parameter: started under SCHED_FIFO instead
+            param = os.sched_param(priority)
+            preexec = lambda: os.sched_setscheduler(0, os.SCHED_FIFO, param)  # noqa: E731
+        procs[name] = subprocess.Popen(
+            node_command(name, overrides=values),
+            env=env,
+            preexec_fn=preexec,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    return procs
+
+
+def _declares_priority(specs) -> bool:
+    return any(s.name == 'realtime_priority' for s in specs)
+
+
+def _window_figures(windows) -> Dict[str, float]:
+    """The run's figures from the plant's 1 s /diagnostics windows.
+
+    p50 and p99: the median over the windows of each window's; max: the largest; mean:
+    the mean of the windows'.  Worst: the largest window p99.
+    """
+    import statistics
+
+    def values(key):
+        return [float(w[key]) for w in windows if w.get(key, 'n/a') != 'n/a']
+
+    jitter_p99, latency_p99 = values('period_jitter_p99_us'), values('command_latency_p99_us')
+    return {
+        'jitter_p50_us': statistics.median(values('period_jitter_p50_us')),
+        'jitter_p99_us': statistics.median(jitter_p99),
+        'jitter_p99_worst_window_us': max(jitter_p99),
+        'jitter_max_us': max(values('period_jitter_max_us')),
+        'latency_mean_us': statistics.fmean(values('command_latency_mean_us')),
+        'latency_p99_us': statistics.median(latency_p99),
+        'latency_p99_worst_window_us': max(latency_p99),
+        'windows': len(windows),
+        'watchdog_engagements': int(windows[-1]['watchdog_engagements'])
+        - int(windows[0]['watchdog_engagements']),
+        'overruns': int(windows[-1]['overruns']) - int(windows[0]['overruns']),
+    }
+
+
+def realtime_1khz(priority: int = 0, seconds: float = RT_1KHZ_SECONDS):
+    """(unloaded, under the hog) figures of the three node processes in realtime at 1 kHz.
+
+    The hog is one busy process per core, started after the unloaded windows and stopped
+    after the loaded ones: both are measured on the same graph, in the same run.
+    """
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from ac_common.ros import DIAGNOSTICS_QOS
+
+    env = graph_environment()
+    procs = _start_realtime_graph(priority, env)
+    hogs = []
+    windows = []
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    ex = make_executor_for(context)
+    try:
+        node = rclpy.create_node('bench_realtime_1khz', context=context)
+        node.create_subscription(
+            DiagnosticArray,
+            '/diagnostics',
+            lambda m: windows.extend(
+                {kv.key: kv.value for kv in s.values} for s in m.status if s.name == PLANT_STATUS
+            ),
+            DIAGNOSTICS_QOS,
+        )
+        ex.add_node(node)
+
+        def collect():
+            first = len(windows) + 1  # the window under way started before: skip it
+            spin_until(ex, lambda: len(windows) >= first + seconds, seconds + 30.0)
+            return windows[first : first + int(seconds)]
+
+        started = spin_until(
+            ex,
+            lambda: windows and int(windows[-1]['step']) >= RT_1KHZ_WARM_UP_STEPS,
+            120.0,
+        )
+        if not started:
+            raise RuntimeError('the realtime graph did not start within 120 s')
+        unloaded = collect()
+        hogs = [
+            subprocess.Popen([sys.executable, '-c', CPU_HOG]) for _ in range(os.cpu_count() or 1)
+        ]
+        loaded = collect()
+        return _window_figures(unloaded), _window_figures(loaded)
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+        for n in list(ex.get_nodes()):
+            n.destroy_node()
+        rclpy.try_shutdown(context=context)
+        for p in procs.values():
+            p.send_signal(signal.SIGINT)
+        for p in procs.values():
+            p.wait(timeout=30)
+
+
 def _write_replay_bag(bag_dir: Path) -> None:
     from rclpy.serialization import serialize_message
 
@@ -391,9 +552,14 @@ TARGETS = {
     'offline_s': (None, 1.5),
     'graph_three_processes_60s_s': (None, 15.0),
     'graph_over_ping_pong': (None, 1.5),
+    'graph_composed_us_per_step': (None, 150.0),
     'recorder_msg_per_s': (0.9 * LOCKSTEP_MSG_RATE, None),
     'recorder_lost': (0, 0),
     'realtime_steps_per_wall_step': (0.7, 1.3),
+    'realtime_1khz_jitter_p99_us': (None, RT_GOALS['jitter_p99_us']),
+    'realtime_1khz_latency_p99_us': (None, RT_GOALS['latency_p99_us']),
+    'realtime_1khz_fifo_jitter_p99_us': (None, RT_GOALS['jitter_p99_us']),
+    'realtime_1khz_fifo_latency_p99_us': (None, RT_GOALS['latency_p99_us']),
     'replay_pacing_error_percent': (-10.0, 10.0),
 }
 
@@ -440,6 +606,47 @@ def print_graph(graph_seconds: float, results: Dict[str, Any]) -> None:
     print(f'graph step / ping-pong:         {across / ping:8.2f} ×                (target ≤ 1.5)')
 
 
+def print_composed(graph_seconds: float, results: Dict[str, Any]) -> None:
+    composed = results['graph_composed_us_per_step'] = composed_step_us(graph_seconds)
+    results['graph_composed_60s_s'] = composed * 0.06
+    print(
+        f'graph composed in one process (ac_stack): {composed:8.1f} µs per step  '
+        f'→ 60 s in {composed * 0.06:5.1f} s  (target ≤ 150 µs)'
+    )
+
+
+# (key prefix, SCHED_FIFO priority or 0, label) of the 1 kHz conditions.
+RT_CONDITIONS = (
+    ('', 0, 'default scheduling'),
+    ('fifo_', RT_PRIORITY, f'SCHED_FIFO {RT_PRIORITY}'),
+)
+
+
+def print_realtime_1khz(results: Dict[str, Any]) -> None:
+    """Step jitter and command latency at 1 kHz, unloaded and under the hog, per condition."""
+    print(
+        f'realtime plant at 1 kHz, three processes, {RT_1KHZ_SECONDS:g} s each (goals '
+        f"unloaded: jitter p99 ≤ {RT_GOALS['jitter_p99_us']:.0f} µs, latency p99 ≤ "
+        f"{RT_GOALS['latency_p99_us']:.0f} µs; p50/p99: median of the 1 s windows):"
+    )
+    for prefix, priority, label in RT_CONDITIONS:
+        refused = _fifo_refused() if priority else None
+        if refused is not None:
+            print(f'  {label}: not measured, SCHED_FIFO is refused here ({refused})')
+            continue
+        for load, figures in zip(('', 'hog_'), realtime_1khz(priority)):
+            results.update({f'realtime_1khz_{prefix}{load}{k}': v for k, v in figures.items()})
+            print(
+                f"  {label + (', CPU hog' if load else ', unloaded') + ':':31} jitter p50 "
+                f"{figures['jitter_p50_us']:6.1f}, p99 {figures['jitter_p99_us']:7.1f}, max "
+                f"{figures['jitter_max_us']:7.0f} µs; latency mean "
+                f"{figures['latency_mean_us']:6.0f}, p99 {figures['latency_p99_us']:6.0f} µs "
+                f"(worst window p99: {figures['jitter_p99_worst_window_us']:.0f} / "
+                f"{figures['latency_p99_worst_window_us']:.0f} µs; "
+                f"{figures['watchdog_engagements']} watchdog)"
+            )
+
+
 def print_transport(figures, results: Dict[str, Any]) -> None:
     if 'recorder' in figures:
         reached, published, recorded = recorder_rate()
@@ -464,6 +671,7 @@ def print_transport(figures, results: Dict[str, Any]) -> None:
             f'({scheduled:.2f} scheduled; '
             f'target 0.7–1.3)'
         )
+        print_realtime_1khz(results)
     if 'replay' in figures:
         error = replay_pacing_error()
         results['replay_pacing_error_percent'] = 100 * error
@@ -500,7 +708,7 @@ def write_json(path: Path, args, results: Dict[str, Any], load_at_start: Dict[st
     path.write_text(json.dumps(document, indent=2, ensure_ascii=False) + '\n')
 
 
-FIGURES = ('law', 'offline', 'graph', 'recorder', 'realtime', 'replay')
+FIGURES = ('law', 'offline', 'graph', 'composed', 'recorder', 'realtime', 'replay')
 
 
 def main() -> None:
@@ -529,6 +737,8 @@ def main() -> None:
     print_law_and_offline(figures, results)
     if 'graph' in figures:
         print_graph(args.graph_seconds, results)
+    if 'composed' in figures:
+        print_composed(args.graph_seconds, results)
     print_transport(figures, results)
     if args.json is not None:
         write_json(args.json, args, results, load_at_start)

@@ -10,6 +10,7 @@ REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 # The ROS-free core every layer stands on (ac_common but its ROS adapter modules).
 CORE = [
+    'ac_common/compiled.py',
     'ac_common/crane_model.py',
     'ac_common/crane_specs.py',
     'ac_common/domains.py',
@@ -17,6 +18,7 @@ CORE = [
     'ac_common/parameter_spec.py',
     'ac_common/params_file.py',
     'ac_common/paths.py',
+    'ac_common/realtime_setup.py',
     'ac_common/ros_arguments.py',
     'ac_common/stamps.py',
     'ac_common/timeline.py',
