@@ -32,9 +32,16 @@ from ac_common.parameter_spec import (
     unknown_names_message,
 )
 from ac_common.params_file import command_line_problem, rcl_message
+from ac_common.realtime_setup import (
+    AFFINITY_PARAMETER,
+    PRIORITY_PARAMETER,
+    apply_settings,
+    describe,
+    realtime_settings,
+)
 from ac_common.ros_arguments import command_line_overrides
 from ac_common.stop_signals import STOP, stop_requested, wait_for_acks  # noqa: F401  (for the nodes)
-from ac_common.timeline import Endpoint, PlantInfo
+from ac_common.timeline import REFERENCE_LEAD_MAX_STEPS, Endpoint, PlantInfo
 
 # Every topic the nodes publish per step.  Reliable: nothing may be lost.  Transient local
 # and deep: an observer (a recorder, a test) that matches late, or falls behind, still
@@ -47,12 +54,24 @@ LOOP_QOS = QoSProfile(
 )
 # What the loop's own nodes subscribe with: live samples only.  A node that joins late or
 # is restarted mid-run must not answer the history; the plant sends it the pending state
-# anew when it matches (`ac_sim`), and the trajectory answers that tick again.
+# anew when it matches (`ac_sim`), with its /clock tick for the trajectory.
 LOOP_INPUT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+# The controller's /ac/reference input, in both modes.  The trajectory publishes each
+# reference once, ahead of its state, so a controller that joins late or is restarted takes
+# the ones it missed from the publisher's history (the last REFERENCE_LEAD_MAX_STEPS + 1
+# would cover every stamp from the pending state to the lead).  As deep as the other
+# inputs: a replayed bag delivers references in bursts (all those a late recorder received
+# at one log time), and a keep-last queue drops what it cannot hold.
+REFERENCE_INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=LOOP_INPUT_QOS.depth,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
 # The loop topics' QoS is what lockstep needs and stays fixed; the streams nobody in the
@@ -106,6 +125,10 @@ REALTIME_INPUT_QOS = QoSProfile(
 # 0.3 s (Fast DDS serving it the history); at 1000 or less it stays within 2 ms.  Lockstep,
 # which has no deadline, keeps the full history for its observers.
 REALTIME_STREAM_DEPTH = 1000
+# Realtime: /ac/reference keeps only what a controller can still use, the lead's worth.  A
+# controller restarted mid-run takes that history before it answers; a deeper one is a
+# backlog it would work through while the plant runs on (late observers get these only).
+REALTIME_REFERENCE_DEPTH = REFERENCE_LEAD_MAX_STEPS + 1
 
 
 class StartupError(Exception):
@@ -387,16 +410,46 @@ def _spin(node: Node, done: Optional[Callable[[Node], bool]]) -> None:
     """spin_once until a signal, the node's `done`, or an external shutdown.
 
     The flag is checked between spin_once calls only, so no callback ever runs on a
-    context that is being shut down.
+    context that is being shut down.  A node with a schedule of its own (the realtime
+    plant) has `spin_slice(executor, timeout_sec)` called instead of spin_once.
     """
     executor = make_executor()
     executor.add_node(node)
+    spin_slice = getattr(node, 'spin_slice', None)
     try:
         while not STOP.requested and rclpy.ok() and not (done is not None and done(node)):
-            executor.spin_once(timeout_sec=SPIN_SLICE_SEC)
+            if spin_slice is not None:
+                spin_slice(executor, SPIN_SLICE_SEC)
+            else:
+                executor.spin_once(timeout_sec=SPIN_SLICE_SEC)
     finally:
         executor.remove_node(node)
         executor.shutdown()
+
+
+def apply_realtime_setup(node: Node) -> None:
+    """The node's `realtime_priority` and `cpu_affinity`, applied to its whole process.
+
+    Nothing happens for a node that does not declare them, or leaves them off.  An invalid
+    value raises StartupError naming it; a setting the OS refuses gives one warning naming
+    the setting and the OS error, and the node carries on without it.
+    """
+    if not (node.has_parameter(PRIORITY_PARAMETER) and node.has_parameter(AFFINITY_PARAMETER)):
+        return
+    try:
+        settings = realtime_settings(
+            node.get_parameter(PRIORITY_PARAMETER).value,
+            node.get_parameter(AFFINITY_PARAMETER).value,
+        )
+    except ParameterValueError as exc:
+        raise StartupError(str(exc)) from None
+    if not settings.requested:
+        return
+    warnings = apply_settings(settings)
+    for warning in warnings:
+        node.get_logger().warning(warning)
+    if not warnings:
+        node.get_logger().info(f'real-time setup: {describe(settings)}, for every thread')
 
 
 def _close(node: Node) -> None:
@@ -437,6 +490,7 @@ def run_node(
             return 0
         try:
             node = node_factory()
+            apply_realtime_setup(node)
         except StartupError as exc:
             _startup_logger().fatal(f'cannot start: {exc}')
             return 2

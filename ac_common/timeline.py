@@ -1,16 +1,25 @@
 """Whose stamps count: the plant's timeline, and one plant per domain (no ROS import).
 
 Plant info
-    The plant publishes its dt, last stamp t_N, mode and command_timeout once, latched, on
-    /ac/plant_info (`PlantInfo`).  ac_trajectory and ac_controller learn the grid from it.
+    The plant publishes its dt, last stamp t_N, mode, command_timeout and /clock period
+    once, latched, on /ac/plant_info (`PlantInfo`).  ac_trajectory and ac_controller learn
+    the grid from it.
 
 Timeline rule (`Timeline`, used by ac_trajectory for /clock and by ac_controller for
 /joint_states and /ac/reference)
     The anchor is the stamp the node last acted on (the tick it answered, the state it
     answered).  With the plant info known, a stamp t is accepted only when it is on the grid
-    (t = k·dt, 0 ≤ t ≤ t_N) and
-    - lockstep: t = anchor (the plant re-sending the state it waits on) or anchor + dt;
-    - realtime: anchor ≤ t ≤ anchor + command_timeout (the newest such stamp wins).
+    (t = k·dt, 0 ≤ t ≤ t_N) and inside its input's window past the anchor:
+    - states (`PlantInfo.window_ns`): lockstep: t = anchor (the plant re-sending the state
+      it waits on) or anchor + dt; realtime: anchor ≤ t ≤ anchor + command_timeout (the
+      newest such stamp wins);
+    - /clock ticks (`tick_window_ns`): the plant sends one every `clock_period_steps` steps
+      (and with every re-sent state), so up to that many steps past the anchor, and at
+      least the states' window;
+    - references (`reference_window_ns`): the trajectory publishes them up to
+      REFERENCE_LEAD_MAX_STEPS steps ahead of the newest tick, so the states' window plus
+      that lead.  A reference never re-anchors on a neighbour, only on the very same stamp
+      refused twice: a burst of leading references is not a re-send.
     A node with no anchor adopts the first stamp on the grid.  Before the plant info has
     arrived (a test harness, a replayed bag without it) the grid is unknown and any stamp
     not before the anchor is accepted.  Refusals are counted by cause: off_grid, past_end,
@@ -36,7 +45,13 @@ A second plant (`second_plant`)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Collection, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+# How many steps ahead of the newest /clock tick the trajectory may publish references
+# (its `reference_lead_steps` is at most this), and so how far ahead of the pending state
+# the controller holds them.  Below the recorder's RECENT_STAMPS (256), so references the
+# trajectory sends again to a waiting plant are recognised as copies.
+REFERENCE_LEAD_MAX_STEPS = 100
 
 OFF_GRID = 'off_grid'
 PAST_END = 'past_end'
@@ -60,6 +75,7 @@ class PlantInfo:
     mode: str
     command_timeout_ns: int
     description: Tuple[Tuple[str, str], ...] = ()  # for people: profile, initial state
+    clock_period_steps: int = 1  # /clock every this many steps (1: a plant that says nothing)
 
     @property
     def final_ns(self) -> int:
@@ -67,7 +83,7 @@ class PlantInfo:
 
     @property
     def window_ns(self) -> int:
-        """How far past the anchor an accepted stamp may be."""
+        """How far past the anchor an accepted state may be."""
         return max(self.command_timeout_ns, self.dt_ns) if self.mode == 'realtime' else self.dt_ns
 
     def values(self) -> List[Tuple[str, str]]:
@@ -77,6 +93,7 @@ class PlantInfo:
             ('final_stamp_ns', str(self.final_ns)),
             ('mode', self.mode),
             ('command_timeout_ns', str(self.command_timeout_ns)),
+            ('clock_period_steps', str(self.clock_period_steps)),
         ] + list(self.description)
 
     @classmethod
@@ -86,23 +103,51 @@ class PlantInfo:
         try:
             dt_ns, final_step = int(values['dt_ns']), int(values['final_step'])
             timeout_ns, mode = int(values['command_timeout_ns']), values['mode']
+            period = int(values.get('clock_period_steps', '1'))  # older plants: every step
         except KeyError as exc:
             raise ValueError(f'plant info lacks {exc.args[0]!r}') from None
         except ValueError as exc:
             raise ValueError(f'plant info has a non-integer value: {exc}') from None
-        if dt_ns <= 0 or final_step < 1 or timeout_ns <= 0 or mode not in ('lockstep', 'realtime'):
+        if (
+            dt_ns <= 0
+            or final_step < 1
+            or timeout_ns <= 0
+            or mode not in ('lockstep', 'realtime')
+            or not 1 <= period <= REFERENCE_LEAD_MAX_STEPS
+        ):
             raise ValueError(
                 f'plant info out of range: dt_ns={dt_ns}, final_step={final_step}, '
-                f'command_timeout_ns={timeout_ns}, mode={mode!r}'
+                f'command_timeout_ns={timeout_ns}, mode={mode!r}, clock_period_steps={period}'
             )
-        known = {'dt_ns', 'final_step', 'final_stamp_ns', 'mode', 'command_timeout_ns'}
+        known = {
+            'dt_ns',
+            'final_step',
+            'final_stamp_ns',
+            'mode',
+            'command_timeout_ns',
+            'clock_period_steps',
+        }
         return cls(
             dt_ns,
             final_step,
             mode,
             timeout_ns,
             tuple((k, v) for k, v in values.items() if k not in known),
+            period,
         )
+
+
+def tick_window_ns(info: PlantInfo) -> int:
+    """How far past the anchor a /clock tick may be: one clock period, or the states' window."""
+    return max(info.window_ns, info.clock_period_steps * info.dt_ns)
+
+
+def reference_window_ns(info: PlantInfo) -> int:
+    """How far past the anchor a reference may be: the states' window plus the largest lead."""
+    return info.window_ns + REFERENCE_LEAD_MAX_STEPS * info.dt_ns
+
+
+Window = Callable[[PlantInfo], int]  # ns past the anchor an input's stamp may be
 
 
 @dataclass(frozen=True)
@@ -119,17 +164,32 @@ ACCEPTED = Verdict(True)
 
 
 class Timeline:
-    """The stamps one node accepts (module docstring: timeline rule)."""
+    """The stamps one node accepts (module docstring: timeline rule).
 
-    def __init__(self) -> None:
+    `windows` gives an input its own window (default: the states'); `leading` names the
+    inputs published ahead of the plant, which re-anchor only on the very same stamp.
+    """
+
+    def __init__(
+        self, windows: Optional[Mapping[str, Window]] = None, leading: Collection[str] = ()
+    ) -> None:
         self.info: Optional[PlantInfo] = None
         self.anchor: Optional[int] = None
         self.reanchors = 0
+        self._windows: Dict[str, Window] = dict(windows or {})
+        self._leading = frozenset(leading)
         self._candidates: Dict[
             str, int
         ] = {}  # input → the last stale/off-timeline stamp refused on it
 
-    def refusal(self, stamp_ns: int) -> Optional[Tuple[str, str]]:
+    def window_ns(self, source: str = '') -> int:
+        """How far past the anchor a stamp on `source` may be (the plant info is known)."""
+        info = self.info
+        assert info is not None
+        window = self._windows.get(source)
+        return window(info) if window is not None else info.window_ns
+
+    def refusal(self, stamp_ns: int, source: str = '') -> Optional[Tuple[str, str]]:
         """(cause, reason) when `stamp_ns` is off the timeline, else None; changes nothing."""
         info = self.info
         if info is not None:
@@ -150,23 +210,23 @@ class Timeline:
                 STALE,
                 f'stale stamp {stamp_ns} ns, older than the last answered ({self.anchor} ns)',
             )
-        if info is not None and stamp_ns > self.anchor + info.window_ns:
+        if info is not None and stamp_ns > self.anchor + self.window_ns(source):
             return OFF_TIMELINE, (
                 f'stamp {stamp_ns} ns is off the plant\'s timeline: more than '
-                f'{info.window_ns} ns after the last answered ({self.anchor} ns)'
+                f'{self.window_ns(source)} ns after the last answered ({self.anchor} ns)'
             )
         return None
 
     def admit(self, stamp_ns: int, source: str) -> Verdict:
         """Whether an input stamped `stamp_ns` on input `source` may be used."""
-        found = self.refusal(stamp_ns)
+        found = self.refusal(stamp_ns, source)
         if found is None:
             self._candidates.clear()  # an input on the timeline: pending re-anchors lapse
             return ACCEPTED
         cause, why = found
         if cause not in (STALE, OFF_TIMELINE):
             return Verdict(False, cause, why)
-        if self._confirms(self._candidates.get(source), stamp_ns):
+        if self._confirms(self._candidates.get(source), stamp_ns, source):
             self.anchor = stamp_ns
             self.reanchors += 1
             self._candidates.clear()
@@ -174,10 +234,11 @@ class Timeline:
         self._candidates[source] = stamp_ns
         return Verdict(False, cause, why)
 
-    def _confirms(self, candidate: Optional[int], stamp_ns: int) -> bool:
+    def _confirms(self, candidate: Optional[int], stamp_ns: int, source: str) -> bool:
         if candidate is None:
             return False
-        ahead = self.info.window_ns if self.info is not None else 0
+        same_only = self.info is None or source in self._leading
+        ahead = 0 if same_only else self.window_ns(source)
         return candidate <= stamp_ns <= candidate + ahead
 
     def advance(self, stamp_ns: int) -> None:

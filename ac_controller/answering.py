@@ -3,6 +3,8 @@
 No ROS import.  The node feeds it parsed inputs, the plant info, the result of the
 second-plant check and asks for reports; it carries out what comes back (`Decision`):
 publish these answers and reports, write these log lines, switch the inputs to realtime.
+References come ahead of their states: they are held by stamp up to the reference window
+past the anchor (`ac_common.timeline.reference_window_ns`), in both modes.
 """
 
 from __future__ import annotations
@@ -11,11 +13,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, List, NamedTuple, Optional, Tuple
 
-from ac_common.timeline import SECOND_PLANT, PlantInfo, Timeline
+from ac_common.timeline import SECOND_PLANT, STALE, PlantInfo, Timeline, reference_window_ns
 from ac_common.types import ReferenceSample, Vector2, Vector3
 from ac_controller.adcbc import AdaptiveController, ControlOutput
 from ac_controller.health import INVALID, ControllerHealth, node_values
 from ac_controller.inputs import InputBook
+
+STATE, REFERENCE = 'state', 'reference'  # the inputs, as the timeline names them
 
 
 class LogLine(NamedTuple):
@@ -54,7 +58,7 @@ class HealthReport:
 
 @dataclass(frozen=True)
 class UseRealtimeInputs:
-    """Resubscribe the inputs with the realtime QoS and shorten the output histories."""
+    """Resubscribe the state input with the realtime QoS and shorten the output histories."""
 
 
 @dataclass
@@ -82,7 +86,7 @@ class Answerer:
         self.controller = new_law()
         self.health = health
         self.inputs = InputBook()
-        self.timeline = Timeline()
+        self.timeline = Timeline(windows={REFERENCE: reference_window_ns}, leading=(REFERENCE,))
         self.second_plant: Optional[str] = None
         self.realtime_inputs = False
         self._last_answer: Optional[Answer] = None
@@ -105,7 +109,7 @@ class Answerer:
     def on_state(self, stamp_ns: int, q: Vector2, dq: Vector2) -> Decision:
         if self.second_plant is not None:
             self._refuse(SECOND_PLANT, f'state stamped {stamp_ns} ns: {self.second_plant}')
-        elif self._admit(stamp_ns, 'state'):
+        elif self._admit(stamp_ns, STATE):
             self._take_state(stamp_ns, q, dq)
         return self._drain()
 
@@ -122,6 +126,8 @@ class Answerer:
         info = self.timeline.info
         self.inputs.count_skipped(stamp_ns, info.dt_ns if info is not None else None)
         self.inputs.hold_state(stamp_ns, (q, dq))
+        if info is not None and info.mode == 'realtime':
+            self.inputs.drop_before(stamp_ns)  # the newest state wins
         self._try_answer(stamp_ns)
 
     def _answer_again(self, stamp_ns: int) -> None:
@@ -132,14 +138,23 @@ class Answerer:
             self._out.outputs.append(CommandAgain(last))
 
     def on_reference(self, stamp_ns: int, sample: ReferenceSample) -> Decision:
-        if self._admit(stamp_ns, 'reference') and not self.inputs.is_answered(stamp_ns):
+        """A reference, usually ahead of its state: held until the state comes."""
+        if self._admit(stamp_ns, REFERENCE) and not self.inputs.is_answered(stamp_ns):
             self.inputs.hold_reference(stamp_ns, sample)
             self._try_answer(stamp_ns)
         return self._drain()
 
     def _admit(self, stamp_ns: int, source: str) -> bool:
-        """Whether the input is on the plant's timeline; refusals are counted."""
+        """Whether the input is on the plant's timeline; refusals are counted.
+
+        A reference older than the state answered last can no longer be used (no state
+        before it is accepted): the trajectory's history, which a restarted controller
+        receives, holds many.  It is dropped and counted apart, not as a refusal.
+        """
         verdict = self.timeline.admit(stamp_ns, source)
+        if not verdict.accepted and source == REFERENCE and verdict.cause == STALE:
+            self.inputs.stale_references += 1
+            return False
         if not verdict.accepted:
             self._refuse(verdict.cause, f'{source}: {verdict.why}')
             return False
@@ -178,8 +193,6 @@ class Answerer:
     # --- the step -------------------------------------------------------------------------
 
     def _try_answer(self, stamp_ns: int) -> None:
-        if self.timeline.info is not None and self.timeline.info.mode == 'realtime':
-            self.inputs.drop_before(stamp_ns)  # the newest input wins
         if self._awaiting_info():
             return
         if self.inputs.complete(stamp_ns):
@@ -227,7 +240,10 @@ class Answerer:
             self.realtime_inputs = True
             self._out.outputs.append(UseRealtimeInputs())
         # Drop what is off the plant's grid, answer the newest complete pair.
-        self.inputs.forget_where(lambda s: self.timeline.refusal(s) is not None)
+        self.inputs.forget_where(
+            lambda s: self.timeline.refusal(s, STATE) is not None,
+            lambda s: self.timeline.refusal(s, REFERENCE) is not None,
+        )
         newest = self.inputs.newest_complete()
         if newest is not None:
             self._answer(newest)
@@ -278,6 +294,8 @@ class Answerer:
                 info.mode if info is not None else 'unknown',
                 self.realtime_inputs,
                 self.second_plant,
+                self.inputs.waited_for_reference,
+                self.inputs.stale_references,
             )
         )
         self._out.outputs.append(HealthReport(stamp_ns, level, message, tuple(values)))

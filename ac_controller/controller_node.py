@@ -2,7 +2,8 @@
 
 When it holds a state and a reference with the same stamp it evaluates the law and
 publishes /ac/effort_command and /ac/controller_state, stamped like the state, and a
-health summary on /diagnostics.  Inputs count when on the plant's timeline
+health summary on /diagnostics.  References arrive ahead of their states (the trajectory
+leads the plant) and are held by stamp.  Inputs count when on the plant's timeline
 (`ac_common.timeline`); the rules are in `inputs`, the summary in `health`.
 """
 
@@ -40,6 +41,7 @@ from ac_common.ros import (
     PLANT_INFO_QOS,
     REALTIME_INPUT_QOS,
     REALTIME_STREAM_DEPTH,
+    REFERENCE_INPUT_QOS,
     StartupError,
     declare_parameters,
     parameter_changes,
@@ -72,7 +74,7 @@ from ac_controller.parameters import (
     build_gains,
     build_law,
 )
-from ac_controller.state_fields import state_values
+from ac_controller.state_fields import STATE_KEYS, state_values
 
 NODE_NAME = 'ac_controller'
 SPECS_BY_NAME = {s.name: s for s in CONTROLLER_SPECS}
@@ -80,6 +82,7 @@ PLANT_TOPICS = (CLOCK_TOPIC, JOINT_STATES_TOPIC, PLANT_INFO_TOPIC)  # one publis
 GRAPH_CHECK_SEC = 0.25  # how often the plant topics' publishers are looked up besides match events
 WALL_REPORT_SEC = 1.0  # /diagnostics while no simulated second passes
 LOG_LEVELS = ('error', 'warning')
+LEVELS = tuple(bytes([level]) for level in range(4))  # DiagnosticStatus.level, as rclpy takes it
 
 
 def stamp_msg(stamp_ns: int) -> Time:
@@ -123,13 +126,22 @@ class ControllerNode(Node):
         )
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._command_pub = self.create_publisher(JointState, EFFORT_COMMAND_TOPIC, LOOP_QOS)
+        self._command_msg = JointState(name=list(JOINT_NAMES))
+        self._controller_state_msg = diagnostic_array(
+            Time(), 0, CONTROLLER_STATE_STATUS, '', [(k, '') for k in STATE_KEYS]
+        )
         # Out-of-loop streams: a params file may change their QoS (qos_overrides.<topic>...).
         self._state_pub = stream_publisher(self, DiagnosticArray, CONTROLLER_STATE_TOPIC, LOOP_QOS)
         self._diag_pub = stream_publisher(
             self, DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS
         )
-        self._state_sub = self._reference_sub = None
-        self._subscribe_inputs(LOOP_INPUT_QOS)
+        self._state_sub = None
+        self._subscribe_state(LOOP_INPUT_QOS)
+        # The same in both modes, and never replaced: a new reader would take the history
+        # of references again.
+        self._reference_sub = self.create_subscription(
+            JointTrajectory, REFERENCE_TOPIC, self._on_reference, REFERENCE_INPUT_QOS
+        )
         # A new plant shows itself here first: look at the graph at once.  (Not on the input
         # subscriptions: they are replaced in realtime, and the EventsExecutor fails on the
         # event handler of a destroyed subscription.)
@@ -161,18 +173,15 @@ class ControllerNode(Node):
     answers_resent = property(lambda self: self.health.answers_resent)
     states_superseded = property(lambda self: self.inputs.superseded)
     states_skipped = property(lambda self: self.inputs.skipped)
+    states_waited_for_reference = property(lambda self: self.inputs.waited_for_reference)
     _newest_state_received = property(lambda self: self.inputs.newest_state)
 
-    def _subscribe_inputs(self, qos) -> None:
-        """(Re)create the two input subscriptions with `qos`."""
-        for sub in (self._state_sub, self._reference_sub):
-            if sub is not None:
-                self.destroy_subscription(sub)
+    def _subscribe_state(self, qos) -> None:
+        """(Re)create the state subscription with `qos`."""
+        if self._state_sub is not None:
+            self.destroy_subscription(self._state_sub)
         self._state_sub = self.create_subscription(
             JointState, JOINT_STATES_TOPIC, self._on_state, qos
-        )
-        self._reference_sub = self.create_subscription(
-            JointTrajectory, REFERENCE_TOPIC, self._on_reference, qos
         )
 
     # --- inputs ---------------------------------------------------------------------------
@@ -208,7 +217,7 @@ class ControllerNode(Node):
             elif isinstance(item, HealthReport):
                 self._publish_health(item)
             elif isinstance(item, UseRealtimeInputs):
-                self._subscribe_inputs(REALTIME_INPUT_QOS)
+                self._subscribe_state(REALTIME_INPUT_QOS)
                 self._shorten_histories()
 
     def _log(self, line: LogLine) -> None:
@@ -224,28 +233,28 @@ class ControllerNode(Node):
             logger.info(line.text)
 
     def _publish_answer(self, answer: Answer) -> None:
-        self._publish_command(answer)
-        self._publish_state(stamp_msg(answer.stamp_ns), answer.out, answer.alpha)
+        self._publish_command(answer)  # first: the plant waits for it
+        self._publish_state(answer.stamp_ns, answer.out, answer.alpha)
 
     def _publish_command(self, answer: Answer) -> None:
-        command = JointState()
-        command.header.stamp = stamp_msg(answer.stamp_ns)
-        command.name = list(JOINT_NAMES)
-        command.position = list(answer.q)  # the plant applies the effort to this state only
-        command.velocity = list(answer.dq)
-        command.effort = list(answer.out.effort)
+        # One message, refilled: publish() serialises it at once.
+        command = self._command_msg
+        ns_to_stamp(answer.stamp_ns, command.header.stamp)
+        command.position = answer.q  # the plant applies the effort to this state only
+        command.velocity = answer.dq
+        command.effort = answer.out.effort
         self._command_pub.publish(command)
 
-    def _publish_state(self, stamp, out, alpha) -> None:
-        self._state_pub.publish(
-            diagnostic_array(
-                stamp,
-                step_level(out, self.params.margin_warning),
-                CONTROLLER_STATE_STATUS,
-                self.params.controller_type,
-                state_values(out, alpha),
-            )
-        )
+    def _publish_state(self, stamp_ns: int, out, alpha) -> None:
+        """/ac/controller_state: the keys are the same every step, only the values change."""
+        msg = self._controller_state_msg
+        ns_to_stamp(stamp_ns, msg.header.stamp)
+        status = msg.status[0]
+        status.level = LEVELS[step_level(out, self.params.margin_warning)]
+        status.message = self.params.controller_type
+        for kv, (_, text) in zip(status.values, state_values(out, alpha)):
+            kv.value = text
+        self._state_pub.publish(msg)
 
     # --- the plant: its info, a second one ----------------------------------------------------
 

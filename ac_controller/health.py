@@ -187,11 +187,20 @@ def node_values(
     mode: str,
     realtime_inputs: bool,
     second_plant: Optional[str],
+    waited_for_reference: int = 0,
+    stale_references: int = 0,
 ) -> Sequence[Tuple[str, str]]:
-    """The node's own counts of the report, after `ControllerHealth.values`."""
+    """The node's own counts of the report, after `ControllerHealth.values`.
+
+    `waited_for_reference`: states that came before their reference (the trajectory was
+    on the loop's critical path for them); `stale_references`: references older than the
+    state answered last, dropped (a restarted controller receives the trajectory's history).
+    """
     return [
         ('states_superseded', str(superseded)),
         ('states_skipped', str(skipped)),
+        ('states_waited_for_reference', str(waited_for_reference)),
+        ('references_stale', str(stale_references)),
         ('law_restarts', str(law_restarts)),
         ('answers_resent', str(answers_resent)),
         ('mode', mode),

@@ -59,7 +59,8 @@ def parse_reference(msg) -> Tuple[int, ReferenceSample]:
 class InputBook:
     """States and references waiting for their partner, by stamp, and the state answered.
 
-    In lockstep there is at most one of each; a replayed bag may deliver state k+1
+    References arrive ahead of their states (up to the trajectory's lead), so several are
+    held; in lockstep there is at most one state.  A replayed bag may deliver state k+1
     before reference k.
     """
 
@@ -70,6 +71,8 @@ class InputBook:
         self.newest_state: Optional[int] = None  # the stamp of the last state received
         self.superseded = 0  # held, then dropped for a newer one before being answered
         self.skipped = 0  # realtime: never received (the keep-last queue kept a newer one)
+        self.waited_for_reference = 0  # states that came before their reference
+        self.stale_references = 0  # older than the state answered last: dropped, not refused
 
     def is_answered(self, stamp_ns: int) -> bool:
         return self.answered is not None and self.answered[0] == stamp_ns
@@ -100,6 +103,8 @@ class InputBook:
             self.skipped += (stamp_ns - newest) // dt_ns - 1
 
     def hold_state(self, stamp_ns: int, state: State) -> None:
+        if stamp_ns not in self.states and stamp_ns not in self.references:
+            self.waited_for_reference += 1
         _hold(self.states, stamp_ns, state)
 
     def hold_reference(self, stamp_ns: int, sample: ReferenceSample) -> None:
@@ -125,9 +130,12 @@ class InputBook:
         _drop(self.states, lambda s: s < stamp_ns)
         _drop(self.references, lambda s: s < stamp_ns)
 
-    def forget_where(self, refused: Callable[[int], bool]) -> None:
-        _drop(self.states, refused)
-        _drop(self.references, refused)
+    def forget_where(
+        self, state_refused: Callable[[int], bool], reference_refused: Callable[[int], bool]
+    ) -> None:
+        """Drop the held inputs their input's rule now refuses (not counted)."""
+        _drop(self.states, state_refused)
+        _drop(self.references, reference_refused)
 
     def newest_complete(self) -> Optional[int]:
         both = set(self.states) & set(self.references)

@@ -13,6 +13,7 @@ from typing import Any, List, Mapping, Tuple, Union
 
 from ac_common.crane_specs import crane_parameter_specs, crane_parameters
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError, typed
+from ac_common.realtime_setup import realtime_parameter_specs
 from ac_controller.adcbc import AdcbcLaw, ConstraintBasedLaw, ControllerGains, check_decay_step
 from ac_controller.baselines import (
     START_CONFIGURATION_DEG,
@@ -190,6 +191,7 @@ CONTROLLER_SPECS: List[ParameterSpec] = [
         1.0,
     ),
 ] + crane_parameter_specs('nominal model the controller uses')
+CONTROLLER_SPECS += realtime_parameter_specs()  # realtime_priority, cpu_affinity
 
 
 Pair = Tuple[float, float]
@@ -227,6 +229,8 @@ class ControllerParameters:
     main_boom_length: float
     aux_boom_length: float
     gravity: float
+    realtime_priority: int
+    cpu_affinity: str
 
     def replace(self, **changes: Any) -> 'ControllerParameters':
         """A copy with `changes` (checked values by name), as a retune makes it."""

@@ -17,9 +17,14 @@ from ac_common.crane_model import (
 )
 from ac_common.crane_specs import crane_parameter_specs, crane_parameters
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError, typed
+from ac_common.realtime_setup import realtime_parameter_specs, realtime_settings
+from ac_common.timeline import REFERENCE_LEAD_MAX_STEPS
 from ac_sim.plant_guard import Disturbance
 
 MODES = ('lockstep', 'realtime')
+# 100 Hz of sim time at the default dt: sim-time timers and recorder log times stay within
+# 10 ms, and the trajectory's default lead (20 steps) covers two periods.
+DEFAULT_CLOCK_PERIOD_STEPS = 10
 MAX_TORQUE = 1e9  # N·m; far above any crane, keeps typos from passing as numbers
 
 SIM_SPECS: List[ParameterSpec] = [
@@ -69,6 +74,15 @@ SIM_SPECS: List[ParameterSpec] = [
         10.0,
     ),
     ParameterSpec(
+        'clock_period_steps',
+        DEFAULT_CLOCK_PERIOD_STEPS,
+        'publish /clock every this many steps (the first and last state and every state sent '
+        'again too), as gazebo_ros publishes it at a rate of its own; 1: every step.  Sim time '
+        'then advances in steps of this many dt',
+        1,
+        REFERENCE_LEAD_MAX_STEPS,
+    ),
+    ParameterSpec(
         'safe_damping',
         (6e6, 1.1e5),
         'D of the watchdog\'s safe effort Gᴺ(q) − D q̇ [N·m·s/rad]; the default stops the joints '
@@ -103,6 +117,7 @@ SIM_SPECS: List[ParameterSpec] = [
         1e6,
     ),
 ] + crane_parameter_specs('nominal plant the uncertainty profile starts from')
+SIM_SPECS += realtime_parameter_specs()  # realtime_priority, cpu_affinity
 
 
 @dataclass(frozen=True)
@@ -116,6 +131,7 @@ class SimParameters:
     uncertainty_profile: str
     mode: str
     command_timeout: float
+    clock_period_steps: int
     safe_damping: Tuple[float, float]
     effort_limit: Tuple[float, float]
     disturbance_torque: Tuple[float, float]
@@ -127,6 +143,8 @@ class SimParameters:
     main_boom_length: float
     aux_boom_length: float
     gravity: float
+    realtime_priority: int
+    cpu_affinity: str
 
 
 Values = Union[SimParameters, Mapping[str, Any]]
@@ -170,6 +188,7 @@ def _pair(values: Tuple[float, float]) -> Tuple[float, float]:
 def build_options(values: Values) -> PlantOptions:
     """PlantOptions from parameter values; ParameterValueError naming the parameter and rule."""
     p = sim_parameters(values)
+    realtime_settings(p.realtime_priority, p.cpu_affinity)  # refused here, at start-up
     dt = p.dt
     timeout = p.command_timeout
     realtime = p.mode == 'realtime'

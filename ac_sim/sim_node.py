@@ -6,6 +6,7 @@ and translates messages; `docs/design.md` describes the lockstep and real-time p
 
 from __future__ import annotations
 
+import gc
 import time
 from operator import attrgetter
 from typing import Dict, List, Optional, Tuple
@@ -29,6 +30,7 @@ from ac_common.interface import (
     PLANT_TRUTH_TOPIC,
 )
 from ac_common.parameter_spec import ParameterValueError, typed
+from ac_common.realtime_setup import fine_timer_slack
 from ac_common.ros import (
     DIAGNOSTICS_QOS,
     LOOP_INPUT_QOS,
@@ -46,7 +48,7 @@ from ac_common.ros import (
 )
 from ac_common.stamps import ns_to_stamp, stamp_to_ns, step_count
 from ac_common.timeline import PlantInfo
-from ac_sim.drivers import REPORT_PERIOD_NS, PlantStepper
+from ac_sim.drivers import REPORT_PERIOD_NS, Housekeeping, PlantStepper, RealtimeLoop
 from ac_sim.parameters import SIM_SPECS, SimParameters, build_options, build_plant
 from ac_sim.plant_report import Report
 from ac_sim.supervisor import STALL_RESEND_NS, Decision, LogLine, PlantSupervisor, StateSample
@@ -104,6 +106,14 @@ class CraneSimNode(Node):
                 f"step (dt = {params.dt!r} s)"
             )
         self._params = params
+        # What is published per state (`_publish_state`): reused messages, /clock's period.
+        self._state_msg = JointState(name=list(JOINT_NAMES))
+        self._clock_msg = ClockMsg()
+        self._truth_keys: Tuple[str, ...] = ()
+        self._truth_msg = DiagnosticArray()
+        self._clock_period_ns = params.clock_period_steps * plant.dt_ns
+        self._final_ns = final_step * plant.dt_ns
+        self._last_state_ns: Optional[int] = None
         self._create_publishers(options.mode == 'realtime')
         self._publish_info(params, plant.dt_ns, final_step, options.command_timeout_ns)
         self._command_sub = self.create_subscription(
@@ -122,10 +132,19 @@ class CraneSimNode(Node):
         # Sim time does not run before the first /clock, so peers are polled on the wall clock.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
-        self.create_timer(STALL_RESEND_NS / 2e9, self._resend_if_stalled, clock=steady)
-        self.create_timer(GRAPH_CHECK_SEC, self._check_graph, clock=steady)
-        self.create_timer(REPORT_PERIOD_NS / 1e9, self._on_report_timer, clock=steady)
-        self._step_timer = None
+        # While the realtime loop of its own steps, it runs these right after a step instead.
+        self._periodic = [
+            (self.create_timer(period, callback, clock=steady), callback)
+            for period, callback in (
+                (STALL_RESEND_NS / 2e9, self._resend_if_stalled),
+                (GRAPH_CHECK_SEC, self._check_graph),
+                (REPORT_PERIOD_NS / 1e9, self._on_report_timer),
+            )
+        ]
+        self._housekeeping: Optional[Housekeeping] = None  # the loop runs the periodic work
+        self._step_timer = None  # realtime steps when the node is spun by others
+        self._own_loop = False  # realtime steps in spin_slice (run_node's loop)
+        self._realtime_loop = RealtimeLoop()
         self.get_logger().info(
             f'{options.mode}: waiting for a controller on {JOINT_STATES_TOPIC} and '
             f'{EFFORT_COMMAND_TOPIC}; then {final_step} steps of {plant.dt_ns} ns'
@@ -160,6 +179,7 @@ class CraneSimNode(Node):
             final_step,
             p.mode,
             timeout_ns,
+            clock_period_steps=p.clock_period_steps,
             description=(
                 ('duration', repr(p.duration)),
                 ('uncertainty_profile', p.uncertainty_profile),
@@ -247,6 +267,76 @@ class CraneSimNode(Node):
     def _realtime_tick(self) -> None:
         self._carry_out(self.supervisor.realtime_tick(time.monotonic_ns))
 
+    # --- the realtime loop of its own -----------------------------------------------------
+
+    def spin_slice(self, executor, timeout_sec: float) -> None:
+        """One pass of the node's loop (`run_node` calls it): spin_once, or a realtime step.
+
+        While the plant steps on the wall clock, each step is taken when it is due on the
+        steady clock: the loop sleeps in spin_once to just short of the deadline, polls,
+        then waits out the last stretch (`drivers.RealtimeLoop`).  An rclpy timer would
+        fire up to a period late, and steps would come in catch-up pairs.  A node spun by
+        someone else's executor steps on that timer instead.
+        """
+        if not self._own_loop:
+            self._take_over_stepping()
+        due = self._next_due_ns()
+        self._hand_periodic_work(due is not None)
+        if due is None:
+            executor.spin_once(timeout_sec=timeout_sec)
+            return
+        self._realtime_loop.pass_once(
+            time.monotonic_ns,
+            due,
+            lambda wait_sec: executor.spin_once(timeout_sec=min(wait_sec, timeout_sec)),
+            self._step_then_periodic_work,
+        )
+
+    def _take_over_stepping(self) -> None:
+        self._own_loop = True
+        if self._step_timer is not None:
+            self.destroy_timer(self._step_timer)
+            self._step_timer = None
+        if not self.supervisor.realtime:
+            return
+        # A full collection scans every object the process made at start-up: 30 ms at a
+        # random step.  Frozen, they are left out, and collections stay short.
+        gc.collect()
+        gc.freeze()
+        # This thread's timed waits: on time, not up to 50 µs late.
+        problem = fine_timer_slack()
+        if problem is not None:
+            self.get_logger().warning(f'realtime waits may wake late: timer slack: {problem}')
+
+    def _hand_periodic_work(self, to_loop: bool) -> None:
+        """The periodic callbacks go to the loop while it steps, back to their timers after."""
+        if to_loop == (self._housekeeping is not None):
+            return
+        for timer, _ in self._periodic:
+            if to_loop:
+                timer.cancel()
+            else:
+                timer.reset()
+        periods = [timer.timer_period_ns for timer, _ in self._periodic]
+        self._housekeeping = Housekeeping(periods, time.monotonic_ns()) if to_loop else None
+        if not to_loop:
+            gc.unfreeze()  # the run is over: what was frozen at the start may be collected
+
+    def _step_then_periodic_work(self) -> None:
+        self._realtime_tick()
+        if self._housekeeping is None:
+            return
+        task = self._housekeeping.take_due(time.monotonic_ns())
+        if task is not None:
+            self._periodic[task][1]()
+
+    def _next_due_ns(self) -> Optional[int]:
+        """When the next realtime step is due; None while the plant does not step on the clock."""
+        sup = self.supervisor
+        if not sup.wall_clock or sup.finished:
+            return None
+        return sup.schedule.next_due_ns(sup.plant.step_index)
+
     def _on_report_timer(self) -> None:
         self._carry_out(self.supervisor.report_timer(time.monotonic_ns()))
 
@@ -255,7 +345,7 @@ class CraneSimNode(Node):
     def _carry_out(self, decision: Decision) -> None:
         for line in decision.logs:
             self._log(line)
-        if decision.start_wall_clock and self._step_timer is None:
+        if decision.start_wall_clock and self._step_timer is None and not self._own_loop:
             self._step_timer = self.create_timer(
                 self.supervisor.plant.dt,
                 self._realtime_tick,
@@ -286,24 +376,46 @@ class CraneSimNode(Node):
             logger.fatal(text)
 
     def _publish_state(self, sample: StateSample) -> None:
-        clock = ClockMsg()
-        ns_to_stamp(sample.stamp_ns, clock.clock)
-        self._clock_pub.publish(clock)
-        msg = JointState()
-        msg.header.stamp = clock.clock
-        msg.name = list(JOINT_NAMES)
-        msg.position = list(sample.position)
-        msg.velocity = list(sample.velocity)
-        msg.effort = list(sample.effort)
+        # The state first: the controller holds its reference already, so this is the
+        # loop's critical path.  The messages are reused: publish() serialises at once.
+        msg = self._state_msg
+        ns_to_stamp(sample.stamp_ns, msg.header.stamp)
+        msg.position = sample.position
+        msg.velocity = sample.velocity
+        msg.effort = sample.effort
         self._state_pub.publish(msg)
-        # Off the loop's critical path: the controller already has what it needs.
-        truth = DiagnosticStatus(
-            name=PLANT_TRUTH_STATUS,
-            hardware_id='crane',
-            message=self._params.uncertainty_profile,
-            values=[KeyValue(key=k, value=repr(v)) for k, v in sample.truth],
-        )
-        self._truth_pub.publish(DiagnosticArray(header=msg.header, status=[truth]))
+        if self._clock_due(sample.stamp_ns):
+            ns_to_stamp(sample.stamp_ns, self._clock_msg.clock)
+            self._clock_pub.publish(self._clock_msg)
+        self._publish_truth(msg.header.stamp, sample.truth)
+
+    def _clock_due(self, stamp_ns: int) -> bool:
+        """/clock every clock_period_steps, for the last state, and for a state sent again.
+
+        A state sent again is the loop waiting on it: its tick lets a restarted trajectory
+        find the timeline, and a trajectory seeing the same tick twice sends its references
+        again.
+        """
+        again, self._last_state_ns = stamp_ns == self._last_state_ns, stamp_ns
+        return again or stamp_ns % self._clock_period_ns == 0 or stamp_ns >= self._final_ns
+
+    def _publish_truth(self, stamp, truth) -> None:
+        """/ac/plant_truth: the same keys every step, so only the values are written anew."""
+        keys = tuple(k for k, _ in truth)
+        if keys != self._truth_keys:
+            self._truth_keys = keys
+            status = DiagnosticStatus(
+                name=PLANT_TRUTH_STATUS,
+                hardware_id='crane',
+                message=self._params.uncertainty_profile,
+                values=[KeyValue(key=k) for k in keys],
+            )
+            self._truth_msg = DiagnosticArray(status=[status])
+        msg = self._truth_msg
+        msg.header.stamp = stamp
+        for kv, (_, value) in zip(msg.status[0].values, truth):
+            kv.value = repr(value)
+        self._truth_pub.publish(msg)
 
     def _publish_report(self, report: Report) -> None:
         status = DiagnosticStatus(

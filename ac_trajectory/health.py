@@ -16,6 +16,8 @@ class TickHealth:
 
     def __init__(self) -> None:
         self.answered = 0
+        self.published = 0  # references, each stamp once (again only for a waiting plant)
+        self.lead_steps = 0  # the lead in use (at least the plant's /clock period)
         self.refused: Dict[str, int] = {c: 0 for c in REFUSAL_CAUSES}
         self.refused_since_report = 0
         self.last_refusal = ''
@@ -43,6 +45,8 @@ class TickHealth:
             level, message = OK, f'{self.answered} ticks answered'
         values = [
             ('answered', str(self.answered)),
+            ('references_published', str(self.published)),
+            ('reference_lead_steps', str(self.lead_steps)),
             ('refused_since_report', str(self.refused_since_report)),
             ('last_refusal', self.last_refusal),
             ('reanchors', str(reanchors)),

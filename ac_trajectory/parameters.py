@@ -10,7 +10,12 @@ from dataclasses import dataclass
 from typing import Any, List, Mapping, Union
 
 from ac_common.parameter_spec import ParameterSpec, typed
+from ac_common.timeline import REFERENCE_LEAD_MAX_STEPS
 from ac_trajectory.cycloid import CycloidTrajectory
+
+# Two /clock periods of the default plant (`clock_period_steps` 10): the controller holds
+# the references for the states until the tick after next, so it never waits on this node.
+DEFAULT_LEAD_STEPS = 20
 
 TRAJECTORY_SPECS: List[ParameterSpec] = [
     ParameterSpec(
@@ -29,6 +34,16 @@ TRAJECTORY_SPECS: List[ParameterSpec] = [
         -360.0,
         360.0,
     ),
+    ParameterSpec(
+        'reference_lead_steps',
+        DEFAULT_LEAD_STEPS,
+        'how many steps ahead of each /clock tick references are published (each stamp once, '
+        'none after the last state); at least the plant\'s clock_period_steps − 1, so that no '
+        'state waits for a tick the plant does not send; 0 with a /clock every step answers '
+        'each tick with its own reference only',
+        0,
+        REFERENCE_LEAD_MAX_STEPS,
+    ),
 ]
 
 
@@ -40,6 +55,7 @@ class TrajectoryParameters:
     main_boom_target_deg: float
     move_duration: float
     rho_deg: float
+    reference_lead_steps: int
 
 
 def trajectory_parameters(

@@ -1,13 +1,16 @@
-"""`ac_trajectory`: publishes the cycloid reference (Eqs. 2–6) for every /clock tick.
+"""`ac_trajectory`: publishes the cycloid reference (Eqs. 2–6) ahead of the plant.
 
-Each /ac/reference message is stamped with the tick it answers (a function of the stamp
-alone).  Ticks count when on the plant's timeline (`ac_common.timeline`); /diagnostics
-('ac_trajectory: reference') reports once per wall second (`health`).
+On each /clock tick t_k it publishes the references for the stamps up to
+t_k + `reference_lead_steps`·dt (at most the last state) not yet out, each stamp once, so
+the controller holds the reference before the state arrives and this node is off the
+loop's critical path.  A reference is a function of its stamp alone.  Ticks count when on
+the plant's timeline (`ac_common.timeline`); /diagnostics ('ac_trajectory: reference')
+reports once per wall second (`health`).
 """
 
 from __future__ import annotations
 
-from typing import Dict, Optional
+from typing import Dict, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -31,7 +34,7 @@ from ac_common.ros import (
     LOOP_QOS,
     PLANT_INFO_QOS,
     REALTIME_INPUT_QOS,
-    REALTIME_STREAM_DEPTH,
+    REALTIME_REFERENCE_DEPTH,
     StartupError,
     declare_parameters,
     fresh,
@@ -43,7 +46,7 @@ from ac_common.ros import (
     with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp, stamp_seconds, stamp_to_ns
-from ac_common.timeline import SECOND_PLANT, Timeline, second_plant
+from ac_common.timeline import SECOND_PLANT, PlantInfo, Timeline, second_plant, tick_window_ns
 from ac_trajectory.health import INVALID, REFUSAL_CAUSES, TickHealth  # noqa: F401
 from ac_trajectory.parameters import TRAJECTORY_SPECS, TrajectoryParameters, build_trajectory
 
@@ -55,7 +58,7 @@ REPORT_PERIOD_SEC = 1.0
 
 
 class TrajectoryNode(Node):
-    """/clock in, /ac/reference out."""
+    """/clock in, /ac/reference out (ahead of the tick by the lead)."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **with_sim_time_default(NODE_NAME, kwargs))
@@ -65,9 +68,12 @@ class TrajectoryNode(Node):
             self._trajectory = build_trajectory(self.params)
         except (ParameterValueError, ValueError) as exc:
             raise StartupError(str(exc)) from None
-        self._timeline = Timeline()
-        self._held: Optional[ClockMsg] = None  # the newest tick, while the plant info is awaited
+        self._timeline = Timeline(windows={'clock': tick_window_ns})
+        self._held: Optional[int] = None  # the newest tick, while the plant info is awaited
+        self._published_to: Optional[int] = None  # newest stamp with a reference, this timeline
+        self._out = _reference_message()  # filled in and published for each stamp
         self.health = TickHealth()
+        self.health.lead_steps = self.params.reference_lead_steps
         self.second_plant: Optional[str] = None
         self.realtime_inputs = False
         self._pub = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, LOOP_QOS)
@@ -113,25 +119,52 @@ class TrajectoryNode(Node):
             self._refuse(verdict.cause, verdict.why)
             return
         if verdict.reanchored:
+            self._published_to = None  # another timeline: its references go out from the tick
             self.get_logger().warning(f'following the plant\'s timeline at {stamp_ns} ns again')
         if self._timeline.info is None and self._info_sub.get_publisher_count() > 0:
-            self._held = msg  # the plant info is on its way: answer the newest tick then
+            self._held = stamp_ns  # the plant info is on its way: answer the newest tick then
             return
-        self._answer(msg, stamp_ns)
+        self._answer(stamp_ns)
 
-    def _answer(self, msg: ClockMsg, stamp_ns: int) -> None:
+    def _answer(self, stamp_ns: int) -> None:
+        """The references from the tick to the lead that are not out yet, in stamp order.
+
+        The tick answered last, again, is the plant waiting on it (a peer restarted, an
+        input lost): the references from it to the lead go out again.
+        """
+        again = stamp_ns == self._timeline.anchor
         self._timeline.advance(stamp_ns)
         self.health.answered += 1
+        first, last, dt_ns = self._span(stamp_ns, again)
+        for stamp in range(first, last + 1, dt_ns):
+            self._publish(stamp)
+
+    def _span(self, tick_ns: int, again: bool) -> Tuple[int, int, int]:
+        """(first, last, step) of the stamps to publish on the tick `tick_ns` [ns]."""
+        info = self._timeline.info
+        if info is None:
+            return tick_ns, tick_ns, 1  # no grid known: the tick's own reference
+        last = min(tick_ns + self._lead_steps(info) * info.dt_ns, info.final_ns)
+        first = tick_ns
+        if not again and self._published_to is not None and self._published_to >= tick_ns:
+            first = self._published_to + info.dt_ns
+        self._published_to = last if self._published_to is None else max(last, self._published_to)
+        return first, last, info.dt_ns
+
+    def _lead_steps(self, info: PlantInfo) -> int:
+        """The lead: the next tick comes before the references run out (a /clock period)."""
+        return max(self.params.reference_lead_steps, info.clock_period_steps - 1)
+
+    def _publish(self, stamp_ns: int) -> None:
         sample = self._trajectory.sample(stamp_seconds(stamp_ns))
-        point = JointTrajectoryPoint()
-        point.positions = list(sample.position)
-        point.velocities = list(sample.velocity)
-        point.accelerations = list(sample.acceleration)
-        out = JointTrajectory()
-        out.header.stamp = msg.clock
-        out.joint_names = list(JOINT_NAMES)
-        out.points = [point]
+        out = self._out
+        ns_to_stamp(stamp_ns, out.header.stamp)
+        point = out.points[0]
+        point.positions = sample.position
+        point.velocities = sample.velocity
+        point.accelerations = sample.acceleration
         self._pub.publish(out)
+        self.health.published += 1
 
     def _refuse(self, cause: str, why: str) -> None:
         self.health.refuse(cause, why)
@@ -148,21 +181,34 @@ class TrajectoryNode(Node):
         if info == self._timeline.info:
             return
         self._timeline.info = info
+        self._published_to = None
+        self.health.lead_steps = self._lead_steps(info)
         self.get_logger().info(
-            f'following the plant\'s timeline: {info.mode}, dt = {info.dt_ns} ns'
+            f'following the plant\'s timeline: {info.mode}, dt = {info.dt_ns} ns, /clock '
+            f'every {info.clock_period_steps} steps; references {self.health.lead_steps} '
+            f'steps ahead of each tick'
         )
+        if self.health.lead_steps > self.params.reference_lead_steps:
+            self.get_logger().warning(
+                f'reference_lead_steps = {self.params.reference_lead_steps} is shorter than '
+                f'the plant\'s /clock period: leading by {self.health.lead_steps} steps'
+            )
         if info.mode == 'realtime' and not self.realtime_inputs:
             self.realtime_inputs = True
             self._subscribe_clock(REALTIME_INPUT_QOS)
-            # A shorter history, so that no late or slow observer can stall the trajectory
-            # (depth is not matched between peers: the subscribed ones match the new one).
+            # A short history: no late or slow observer can stall the trajectory, and a
+            # restarted controller takes no backlog (depth is not matched between peers:
+            # the subscribed ones match the new one).
             qos = fresh(LOOP_QOS)
-            qos.depth = REALTIME_STREAM_DEPTH
+            qos.depth = REALTIME_REFERENCE_DEPTH
             self.destroy_publisher(self._pub)
             self._pub = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, qos)
+        # The newest tick held for the info, or one answered before it (with its own
+        # reference only: the lead needs dt): its references to the lead go out now.
         held, self._held = self._held, None
-        if held is not None and self._timeline.refusal(stamp_to_ns(held.clock)) is None:
-            self._answer(held, stamp_to_ns(held.clock))
+        tick = held if held is not None else self._timeline.anchor
+        if tick is not None and self._timeline.refusal(tick, 'clock') is None:
+            self._answer(tick)
 
     def _check_plants(self) -> None:
         """Refuse ticks while more than one endpoint publishes a plant topic."""
@@ -197,6 +243,13 @@ class TrajectoryNode(Node):
         msg = DiagnosticArray(status=[status])
         ns_to_stamp(self._timeline.anchor or 0, msg.header.stamp)
         self._diag_pub.publish(msg)
+
+
+def _reference_message() -> JointTrajectory:
+    out = JointTrajectory()
+    out.joint_names = list(JOINT_NAMES)
+    out.points = [JointTrajectoryPoint()]
+    return out
 
 
 def main(args=None) -> int:

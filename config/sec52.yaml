@@ -7,12 +7,14 @@ ac_sim:
     initial_position_deg: [10.0, 118.0]
     initial_velocity_deg_per_s: [0.01, 0.01]
     uncertainty_profile: paper_sec52
+    clock_period_steps: 10    # /clock every 10 steps; 1: every step
 ac_trajectory:
   ros__parameters:
     main_boom_start_deg: 5.0
     main_boom_target_deg: 75.0
     move_duration: 60.0
     rho_deg: 120.0
+    reference_lead_steps: 20  # references this many steps ahead of each /clock tick
 ac_controller:
   ros__parameters:
     controller_type: adcbc

@@ -1,8 +1,10 @@
 """The three nodes in lockstep over DDS, in one process, against the offline simulator.
 
 The node graph must be the offline loop run through DDS: same joint trajectory (to 1e-9
-rad; in practice bit for bit), every state and command present exactly once, and the
-published controller state equal to the law's own numbers.
+rad; in practice bit for bit), every state, reference and command present exactly once
+(the trajectory leads the plant, but publishes no reference after the last state), and the
+published controller state equal to the law's own numbers.  That holds whatever the
+plant's /clock period and the trajectory's lead.
 """
 
 from __future__ import annotations
@@ -13,12 +15,14 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from ac_common.interface import (
     CONTROLLER_STATE_STATUS,
     CONTROLLER_STATE_TOPIC,
     EFFORT_COMMAND_TOPIC,
     JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
 )
 from ac_common.ros import LOOP_QOS
 from ac_common.stamps import stamp_to_ns
@@ -38,7 +42,11 @@ class Observer:
     def __init__(self, context):
         self.node = rclpy.create_node('graph_observer', context=context)
         self.states, self.commands, self.controller_states = [], [], []
+        self.references = []
         self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state, LOOP_QOS)
+        self.node.create_subscription(
+            JointTrajectory, REFERENCE_TOPIC, self._on_reference, LOOP_QOS
+        )
         self.node.create_subscription(JointState, EFFORT_COMMAND_TOPIC, self._on_command, LOOP_QOS)
         self.node.create_subscription(
             DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller_state, LOOP_QOS
@@ -47,6 +55,11 @@ class Observer:
     def _on_state(self, msg):
         order = [msg.name.index('main_boom_joint'), msg.name.index('aux_boom_joint')]
         self.states.append((stamp_to_ns(msg.header.stamp), [msg.position[i] for i in order]))
+
+    def _on_reference(self, msg):
+        order = [msg.joint_names.index('main_boom_joint'), msg.joint_names.index('aux_boom_joint')]
+        positions = [msg.points[0].positions[i] for i in order]
+        self.references.append((stamp_to_ns(msg.header.stamp), positions))
 
     def _on_command(self, msg):
         order = [msg.name.index('main_boom_joint'), msg.name.index('aux_boom_joint')]
@@ -61,21 +74,29 @@ class Observer:
 
 
 @pytest.mark.parametrize(
-    'duration',
+    'duration, clock_period, lead',
     [
-        pytest.param(2.0, id='2s'),
-        pytest.param(60.0, id='sec52-60s', marks=pytest.mark.slow),
+        pytest.param(2.0, None, None, id='2s'),  # the defaults: the trajectory leads
+        pytest.param(2.0, 1, 0, id='2s-clock-every-step-no-lead'),  # a tick, a reference
+        pytest.param(2.0, 7, 7, id='2s-clock-every-7-lead-7'),
+        pytest.param(60.0, None, None, id='sec52-60s', marks=pytest.mark.slow),
     ],
 )
-def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
+def test_graph_equals_offline_simulator(ros_context, executor, spin, duration, clock_period, lead):
     """Sec. 5.2 through three nodes: bound held, offline trajectory reproduced, nothing lost."""
     observer = Observer(ros_context)
     # Start order on purpose: plant first, controller last; transient-local topics mean
     # no order can deadlock.
-    sim = CraneSimNode(
-        context=ros_context, parameter_overrides=[Parameter('duration', value=duration)]
+    sim_params = [Parameter('duration', value=duration)]
+    if clock_period is not None:
+        sim_params.append(Parameter('clock_period_steps', value=clock_period))
+    sim = CraneSimNode(context=ros_context, parameter_overrides=sim_params)
+    trajectory = TrajectoryNode(
+        context=ros_context,
+        parameter_overrides=(
+            [] if lead is None else [Parameter('reference_lead_steps', value=lead)]
+        ),
     )
-    trajectory = TrajectoryNode(context=ros_context)
     controller = ControllerNode(context=ros_context)
     for node in (observer.node, sim, trajectory, controller):
         executor.add_node(node)
@@ -90,6 +111,7 @@ def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
             len(observer.states) == steps + 1
             and len(observer.commands) == steps + 1
             and len(observer.controller_states) == steps + 1
+            and len(observer.references) == steps + 1
         ),
         timeout_sec=10.0,
     )
@@ -99,6 +121,10 @@ def test_graph_equals_offline_simulator(ros_context, executor, spin, duration):
     assert state_stamps == list(offline.stamp_ns), 'every state exactly once, in order'
     assert [s for s, _ in observer.commands] == list(offline.stamp_ns)
     assert sim.rejected_commands == 0
+    # One reference per stamp, none after the last state, each the offline loop's P.
+    assert [s for s, _ in observer.references] == list(offline.stamp_ns)
+    assert np.array_equal(np.array([p for _, p in observer.references]), offline.reference)
+    assert sum(controller.refused.values()) == 0 and sum(trajectory.refused.values()) == 0
 
     position = np.array([p for _, p in observer.states])
     assert np.max(np.abs(position - offline.position)) <= 1e-9

@@ -1,10 +1,12 @@
 """Real-time mode: the controller answers the newest state, never a backlog.
 
-Learnt from the plant info, the controller's inputs are keep-last, depth 1, and an older
-state still waiting for its reference is dropped when a newer one arrives; both kinds of
-drop are counted on /diagnostics.  A controller SIGKILLed early in the move and restarted
-answers states the plant still accepts (none too old), and a backlog built while it is
-stopped is dropped and counted, not worked through.  Its out-of-loop stream keeps a short
+Learnt from the plant info, the controller's state input is keep-last, depth 1, and an
+older state still waiting for its reference is dropped when a newer one arrives; both kinds
+of drop are counted on /diagnostics.  Its reference input stays as in lockstep (transient
+local, deeper than REFERENCE_LEAD_MAX_STEPS): the references come ahead of their states.  A
+controller SIGKILLed early in the move and restarted answers states the plant still accepts
+(none too old), and a backlog built while it is stopped is dropped and counted, not worked
+through.  Its out-of-loop stream keeps a short
 history, so a late or slow observer cannot stall it.
 """
 
@@ -18,12 +20,18 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from node_processes import output, start, stop
 from plant_stand_in import StandIn
+from rclpy.qos import DurabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ac_common.interface import DIAGNOSTICS_TOPIC, EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
-from ac_common.ros import DIAGNOSTICS_QOS, LOOP_QOS, REALTIME_STREAM_DEPTH
+from ac_common.ros import (
+    DIAGNOSTICS_QOS,
+    LOOP_QOS,
+    REALTIME_REFERENCE_DEPTH,
+    REALTIME_STREAM_DEPTH,
+)
 from ac_common.stamps import stamp_to_ns
-from ac_common.timeline import PlantInfo
+from ac_common.timeline import REFERENCE_LEAD_MAX_STEPS, PlantInfo
 from ac_controller.controller_node import ControllerNode
 from ac_trajectory.trajectory_node import TrajectoryNode
 
@@ -50,10 +58,10 @@ def test_realtime_controller_answers_the_newest_state_and_counts_what_it_dropped
         ),
         timeout_sec=10.0,
     )
-    assert (
-        controller._state_sub.qos_profile.depth == 1
-        and controller._reference_sub.qos_profile.depth == 1
-    )
+    assert controller._state_sub.qos_profile.depth == 1
+    references = controller._reference_sub.qos_profile
+    assert references.depth > REFERENCE_LEAD_MAX_STEPS  # every reference up to the lead
+    assert references.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert controller._state_pub.qos_profile.depth == REALTIME_STREAM_DEPTH
     assert controller._command_pub.qos_profile.depth == REALTIME_STREAM_DEPTH
 
@@ -95,12 +103,20 @@ def test_realtime_trajectory_takes_the_newest_tick_and_keeps_a_short_history(
         timeout_sec=10.0,
     )
     assert trajectory._sub.qos_profile.depth == 1
-    assert trajectory._pub.qos_profile.depth == REALTIME_STREAM_DEPTH
+    # Only the lead's worth: a controller restarted in realtime takes no backlog.
+    assert trajectory._pub.qos_profile.depth == REALTIME_REFERENCE_DEPTH
+    lead = trajectory.params.reference_lead_steps * DT
     for stamp in (0, 30 * DT, 80 * DT):  # newer ticks within command_timeout: answered
         plant.tick(stamp)
         assert spin(
-            executor, lambda: plant.references and plant.references[-1] == stamp, timeout_sec=5.0
+            executor,
+            lambda: plant.references and plant.references[-1] == stamp + lead,
+            timeout_sec=5.0,
         )
+    # From each tick to its lead, each stamp once.
+    assert plant.references == [
+        s for t in (0, 30 * DT, 80 * DT) for s in range(t, t + lead + 1, DT)
+    ]
     plant.tick(131 * DT)  # beyond command_timeout (50 ms) of the last answered: refused once
     assert spin(executor, lambda: trajectory.refused['off_timeline'] == 1, timeout_sec=5.0)
 

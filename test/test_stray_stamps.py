@@ -49,24 +49,25 @@ def law_efforts(stamps, restart_at=()):
 
 def test_one_stray_clock_tick_does_not_stop_the_trajectory(ros_context, executor, spin):
     trajectory = TrajectoryNode(context=ros_context)
+    lead = trajectory.params.reference_lead_steps
     plant = StandIn(ros_context)
     for node in (trajectory, plant.node):
         executor.add_node(node)
-    plant.send_info()
+    plant.send_info()  # /clock every step
     assert spin(
         executor,
         lambda: trajectory._timeline.info == INFO and plant.clock_pub.get_subscription_count(),
         timeout_sec=10.0,
     )
-    for k, stamp in enumerate([0, DT, 2 * DT]):
+    for k, stamp in enumerate([0, DT, 2 * DT]):  # the first tick sends the lead, then one each
         plant.tick(stamp)
-        assert spin(executor, lambda: len(plant.references) == k + 1, timeout_sec=5.0)
+        assert spin(executor, lambda: len(plant.references) == lead + k + 1, timeout_sec=5.0)
     plant.tick(2 * DT + STRAY)
     assert spin(executor, lambda: trajectory.refused['off_timeline'] == 1, timeout_sec=5.0)
     for stamp in (3 * DT, 4 * DT):  # every later tick is still answered
         plant.tick(stamp)
-        assert spin(executor, lambda: plant.references[-1] == stamp, timeout_sec=5.0)
-    assert plant.references == [0, DT, 2 * DT, 3 * DT, 4 * DT]
+        assert spin(executor, lambda: plant.references[-1] == stamp + lead * DT, timeout_sec=5.0)
+    assert plant.references == [k * DT for k in range(lead + 5)]  # each stamp once, no stray
     assert spin(
         executor,
         lambda: any(
@@ -134,7 +135,9 @@ def test_a_fresh_controller_reached_by_a_stray_first_finds_the_plant_again(
     plant.pair(STRAY)  # adopted: a fresh node has no timeline yet
     assert spin(executor, lambda: len(plant.commands) == 1, timeout_sec=5.0)
     plant.pair(0)  # the plant's pending state: stale for the hijacked controller
-    assert spin(executor, lambda: controller.refused['stale'] == 2, timeout_sec=5.0)
+    assert spin(executor, lambda: controller.refused['stale'] == 1, timeout_sec=5.0)
+    # Its reference is older than the state answered: dropped, not a refusal.
+    assert spin(executor, lambda: controller.inputs.stale_references == 1, timeout_sec=5.0)
     assert len(plant.commands) == 1
     plant.pair(0)  # the plant sends it again (it waits): the timeline is the plant's again
     assert spin(executor, lambda: len(plant.commands) == 2, timeout_sec=5.0)

@@ -286,8 +286,10 @@ def test_a_lockstep_bag_holds_each_step_once(tmp_path):
         PLANT_TRUTH_TOPIC,
         REFERENCE_TOPIC,
     )
+    from ac_common.parameter_spec import resolve
     from ac_common.stamps import stamp_to_ns
     from ac_experiment.graph import GraphSpec, run_graph
+    from ac_sim.parameters import SIM_SPECS
 
     def stamp_of(topic, msg):
         if topic == CLOCK_TOPIC:
@@ -317,10 +319,15 @@ def test_a_lockstep_bag_holds_each_step_once(tmp_path):
             if stamp is not None:
                 stamps.setdefault(channel.topic, []).append(stamp)
     every_step = [k * dt_ns for k in range(steps + 1)]
-    # The plant publishes each state once and the trajectory answers each tick once:
-    # duration/dt + 1.
-    for topic in (JOINT_STATES_TOPIC, CLOCK_TOPIC, PLANT_TRUTH_TOPIC, REFERENCE_TOPIC):
+    # The plant publishes each state once, and the trajectory each reference once, ahead of
+    # its state but none after the last one: duration/dt + 1 of each.
+    for topic in (JOINT_STATES_TOPIC, PLANT_TRUTH_TOPIC, REFERENCE_TOPIC):
         assert sorted(stamps[topic]) == every_step, (topic, len(stamps[topic]))
+    # /clock: one tick every clock_period_steps, and the last state's, each once.
+    period = resolve(SIM_SPECS, {})['clock_period_steps']
+    assert sorted(stamps[CLOCK_TOPIC]) == every_step[::period] + (
+        [] if steps % period == 0 else [every_step[-1]]
+    ), stamps[CLOCK_TOPIC]
     commands = stamps[EFFORT_COMMAND_TOPIC]
     assert len(set(commands)) == len(commands) and set(commands) >= set(every_step[:-1])
     info = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())[

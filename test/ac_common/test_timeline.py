@@ -13,11 +13,14 @@ from ac_common.timeline import (
     OFF_GRID,
     OFF_TIMELINE,
     PAST_END,
+    REFERENCE_LEAD_MAX_STEPS,
     STALE,
     PlantInfo,
     Timeline,
     format_gid,
+    reference_window_ns,
     second_plant,
+    tick_window_ns,
 )
 
 DT = 1_000_000
@@ -121,6 +124,69 @@ def test_plant_info_round_trip_and_refusals():
         PlantInfo.from_values([(k, v) for k, v in info.values() if k != 'dt_ns'])
     with pytest.raises(ValueError, match='mode'):
         PlantInfo.from_values([(k, 'fast' if k == 'mode' else v) for k, v in info.values()])
+
+
+def test_the_plant_info_carries_the_clock_period_and_an_older_one_means_every_step():
+    info = PlantInfo(DT, 1000, 'lockstep', 50 * DT, clock_period_steps=10)
+    assert PlantInfo.from_values(info.values()) == info
+    older = [(k, v) for k, v in info.values() if k != 'clock_period_steps']
+    assert PlantInfo.from_values(older).clock_period_steps == 1
+    for bad in ('0', str(REFERENCE_LEAD_MAX_STEPS + 1)):
+        with pytest.raises(ValueError, match='clock_period_steps'):
+            PlantInfo.from_values(
+                [(k, bad if k == 'clock_period_steps' else v) for k, v in info.values()]
+            )
+
+
+def test_ticks_may_be_one_clock_period_past_the_anchor():
+    """The plant sends /clock every N steps: the next tick is N·dt past the last one."""
+    every_10 = PlantInfo(DT, 1000, 'lockstep', 50 * DT, clock_period_steps=10)
+    assert tick_window_ns(every_10) == 10 * DT
+    t = Timeline(windows={'clock': tick_window_ns})
+    t.info = every_10
+    t.advance(100 * DT)
+    assert t.admit(110 * DT, 'clock').accepted
+    assert t.admit(103 * DT, 'clock').accepted  # a re-sent state's tick, between two periodic
+    assert t.admit(111 * DT, 'clock').cause == OFF_TIMELINE
+    assert t.admit(101 * DT, 'state').accepted and t.admit(102 * DT, 'state').cause == OFF_TIMELINE
+    # Realtime: the window is command_timeout unless a clock period is longer.
+    assert tick_window_ns(PlantInfo(DT, 1000, 'realtime', 50 * DT, clock_period_steps=10)) == (
+        50 * DT
+    )
+    assert tick_window_ns(PlantInfo(DT, 1000, 'realtime', 5 * DT, clock_period_steps=10)) == (
+        10 * DT
+    )
+
+
+def references_timeline(info=LOCKSTEP, anchor=None) -> Timeline:
+    t = Timeline(windows={'reference': reference_window_ns}, leading=('reference',))
+    t.info = info
+    if anchor is not None:
+        t.advance(anchor)
+    return t
+
+
+def test_references_may_lead_the_pending_state_by_the_largest_lead():
+    """Anchor k answered, state k+1 pending: references up to k+1+LEAD_MAX are held."""
+    t = references_timeline(anchor=10 * DT)
+    last = 11 * DT + REFERENCE_LEAD_MAX_STEPS * DT
+    assert t.admit(last, 'reference').accepted
+    assert t.admit(last + DT, 'reference').cause == OFF_TIMELINE
+    assert t.admit(12 * DT, 'state').cause == OFF_TIMELINE  # states keep their own window
+    assert t.admit(9 * DT, 'reference').cause == STALE
+    realtime = references_timeline(REALTIME, anchor=10 * DT)
+    assert reference_window_ns(REALTIME) == (50 + REFERENCE_LEAD_MAX_STEPS) * DT
+    assert realtime.admit((60 + REFERENCE_LEAD_MAX_STEPS) * DT, 'reference').accepted
+
+
+def test_a_burst_of_leading_references_is_no_re_send():
+    """Stale references one step apart do not take the timeline; the same stamp twice does."""
+    t = references_timeline(anchor=510 * DT)
+    for k in range(10, 20):
+        assert t.admit(k * DT, 'reference').cause == STALE
+    assert t.anchor == 510 * DT and t.reanchors == 0
+    again = t.admit(19 * DT, 'reference')
+    assert again.accepted and again.reanchored and t.anchor == 19 * DT
 
 
 GID_A = [1, 15, 120, 253, 53, 37, 249, 191, 0, 0, 0, 0, 0, 0, 19, 3]

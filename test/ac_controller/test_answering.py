@@ -6,7 +6,13 @@ import dataclasses
 import math
 
 from ac_common.parameter_spec import resolve
-from ac_common.timeline import OFF_TIMELINE, SECOND_PLANT, STALE, PlantInfo
+from ac_common.timeline import (
+    OFF_TIMELINE,
+    REFERENCE_LEAD_MAX_STEPS,
+    SECOND_PLANT,
+    STALE,
+    PlantInfo,
+)
 from ac_controller.adcbc import AdaptiveController
 from ac_controller.answering import (
     Answer,
@@ -135,7 +141,9 @@ def test_realtime_switches_the_inputs_once_and_the_newest_state_wins():
         assert answers(a.on_state(k * DT, Q, DQ)) == []
     assert a.inputs.superseded == 2 and list(a.inputs.states) == [3 * DT]
     assert [x.stamp_ns for x in answers(a.on_reference(3 * DT, ref(3 * DT)))] == [3 * DT]
-    assert answers(a.on_reference(DT, ref(DT))) == [] and a.health.refused[STALE] == 1
+    # The reference of a dropped state: too old to be used, dropped (not a refusal).
+    assert answers(a.on_reference(DT, ref(DT))) == [] and a.inputs.stale_references == 1
+    assert sum(a.health.refused.values()) == 0
     step(a, 5 * DT)  # 4·dt never arrived
     assert a.inputs.skipped == 1
 
@@ -166,3 +174,67 @@ def test_a_non_finite_effort_is_refused_and_never_published():
     assert 'the law gave a non-finite effort (nan, 0.0) at 0 ns' in line.text
     assert a.health.rejected_since_report == 1
     assert step(a, 0) == []  # re-sent inputs: evaluated already, still nothing to publish
+
+
+def test_references_that_arrive_ahead_are_held_and_each_state_is_answered_on_arrival():
+    """The trajectory leads the plant: the reference is there before its state."""
+    a = answerer(LOCKSTEP)
+    for k in range(6):
+        assert answers(a.on_reference(k * DT, ref(k * DT))) == []
+    assert sorted(a.inputs.references) == [k * DT for k in range(6)]
+    for k in range(6):
+        (answer,) = answers(a.on_state(k * DT, Q, DQ))
+        assert answer.stamp_ns == k * DT
+        assert min(a.inputs.references, default=None) == (None if k == 5 else (k + 1) * DT)
+    assert a.inputs.waited_for_reference == 0
+    assert sum(a.health.refused.values()) == 0
+    # A state before its reference is still answered, when the reference comes: counted.
+    assert answers(a.on_state(6 * DT, Q, DQ)) == []
+    assert [x.stamp_ns for x in answers(a.on_reference(6 * DT, ref(6 * DT)))] == [6 * DT]
+    assert a.inputs.waited_for_reference == 1
+
+
+def test_a_reference_beyond_the_lead_window_is_refused_and_counted():
+    a = answerer(dataclasses.replace(LOCKSTEP, final_step=1000))
+    step(a, 0)  # anchor 0; state dt pending: references up to dt + LEAD_MAX·dt are held
+    last = DT + REFERENCE_LEAD_MAX_STEPS * DT
+    assert answers(a.on_reference(last, ref(last))) == [] and last in a.inputs.references
+    refused = a.on_reference(last + DT, ref(last + DT))
+    assert a.health.refused[OFF_TIMELINE] == 1 and last + DT not in a.inputs.references
+    (line,) = logs(refused)
+    assert line.text.startswith('rejected reference: stamp')
+    assert [x.stamp_ns for x in step(a, DT)] == [DT]  # the loop goes on
+
+
+def test_realtime_a_reference_ahead_does_not_drop_the_state_waiting_for_its_own():
+    a = answerer(REALTIME)
+    assert answers(a.on_state(0, Q, DQ)) == []
+    for k in (3, 2, 1):  # ahead of the state, in any order
+        assert answers(a.on_reference(k * DT, ref(k * DT))) == []
+    assert list(a.inputs.states) == [0] and a.inputs.superseded == 0
+    assert [x.stamp_ns for x in answers(a.on_reference(0, ref(0)))] == [0]
+    assert [x.stamp_ns for x in answers(a.on_state(2 * DT, Q, DQ))] == [2 * DT]  # held: at once
+    assert sorted(a.inputs.references) == [3 * DT]  # the one for the skipped state 1 is gone
+
+
+def test_references_held_before_the_plant_info_stay_when_it_comes():
+    """The plant info decides the grid: leading references on it are kept, others dropped."""
+    a = answerer()
+    for stamp in (0, DT, 2 * DT, DT // 2):
+        a.on_reference(stamp, ref(stamp))
+    a.on_plant_info(LOCKSTEP)
+    assert sorted(a.inputs.references) == [0, DT, 2 * DT]
+    assert [x.stamp_ns for x in answers(a.on_state(0, Q, DQ))] == [0]
+
+
+def test_references_older_than_the_answered_state_are_dropped_without_a_refusal():
+    """A restarted controller takes the trajectory's history: old references, harmless."""
+    a = answerer(LOCKSTEP)
+    step(a, 5 * DT)  # a fresh controller adopts the pending state 5·dt
+    for k in range(5):
+        assert answers(a.on_reference(k * DT, ref(k * DT))) == []
+    assert a.inputs.stale_references == 5 and sum(a.health.refused.values()) == 0
+    assert a.inputs.references == {}
+    assert [x.stamp_ns for x in step(a, 6 * DT)] == [6 * DT]
+    (report,) = [o for o in a.wall_report().outputs if isinstance(o, HealthReport)] or [None]
+    assert report is None  # nothing to say on the wall clock: no refusal

@@ -133,8 +133,15 @@ def test_a_repeated_state_is_answered_again_and_an_older_one_refused(rig, execut
     assert harness.commands[2] == harness.commands[1]
     assert controller.health.rejected_since_report == 0 and controller.answers_resent == 1
     harness.send_state(0)  # older: stale, refused and counted
-    harness.send_reference(0, CycloidTrajectory().sample(0.0))
-    assert spin(executor, lambda: controller.health.rejected_since_report == 2, timeout_sec=5.0)
+    harness.send_reference(0, CycloidTrajectory().sample(0.0))  # too old to be used: dropped
+    assert spin(
+        executor,
+        lambda: (
+            controller.health.rejected_since_report == 1
+            and controller.inputs.stale_references == 1
+        ),
+        timeout_sec=5.0,
+    )
     assert not spin(executor, lambda: len(harness.commands) > 3, timeout_sec=0.3)
     assert 'stale' in controller.health.last_rejection
 

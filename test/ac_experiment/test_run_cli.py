@@ -81,10 +81,11 @@ def test_independent_readers_accept_the_bag(recorded):
         REFERENCE_TOPIC,
         EFFORT_COMMAND_TOPIC,
         '/ac/plant_truth',
-        '/clock',
         '/ac/controller_state',
     ):
         assert sorted(stamps[topic]) == run, (topic, len(stamps[topic]))
+    # /clock: a tick every clock_period_steps (the default 10; the last state's is on it).
+    assert sorted(stamps['/clock']) == run[::10], len(stamps['/clock'])
 
     mcap_file = next(recorded.glob('*.mcap'))
     with open(mcap_file, 'rb') as f:
