@@ -21,8 +21,9 @@
    default scheduling and with `realtime_priority` (SCHED_FIFO) where the OS allows it;
 6. replay: `ac_replay --rate 4` of a 2 s bag: the received span against the recorded
    span / rate.
-Targets: law ≤ 10 µs, offline ≤ 1.5 s, graph ≤ 1.5 × ping-pong per step, composed
-≤ 150 µs per step (60 s in ≤ 9 s), recorder
+Targets: the law as the node runs it ≤ 3 µs, offline ≤ 0.1 s, three processes ≤ 1.2 ×
+ping-pong per step (60 s in ≤ 20 s), nodes in one process and composed ≤ 150 µs per step
+(60 s in ≤ 9 s), recorder
 ≥ 0.9 × 15000 msg/s with nothing lost, realtime 0.7–1.3 steps per wall step and at
 1 kHz, unloaded, jitter p99 ≤ 200 µs and latency p99 ≤ 1 ms, replay pacing error ≤ 10 %.
 The tests assert only behaviour (nothing lost, order, the watchdog, pacing at all);
@@ -548,10 +549,11 @@ def replay_pacing_error() -> float:
 
 # The targets of the docstring as (lowest, highest) allowed values; None: no limit that side.
 TARGETS = {
-    'law_us': (None, 10.0),
-    'offline_s': (None, 1.5),
-    'graph_three_processes_60s_s': (None, 15.0),
-    'graph_over_ping_pong': (None, 1.5),
+    'law_with_safety_us': (None, 3.0),
+    'offline_s': (None, 0.1),
+    'graph_one_process_us_per_step': (None, 150.0),
+    'graph_three_processes_60s_s': (None, 20.0),
+    'graph_over_ping_pong': (None, 1.2),
     'graph_composed_us_per_step': (None, 150.0),
     'recorder_msg_per_s': (0.9 * LOCKSTEP_MSG_RATE, None),
     'recorder_lost': (0, 0),
@@ -571,16 +573,16 @@ def met(value: float, low, high) -> bool:
 def print_law_and_offline(figures, results: Dict[str, Any]) -> None:
     if 'law' in figures:
         law = results['law_us'] = law_us_per_call(AdcbcLaw())
-        print(f'control law (ADCBC alone):      {law:8.2f} µs per call        (target ≤ 10)')
+        print(f'control law (ADCBC alone):      {law:8.2f} µs per call')
         guarded = law_us_per_call(build_law(resolve(CONTROLLER_SPECS, {})))
         results['law_with_safety_us'] = guarded
         print(
             f'control law as the node runs it:{guarded:8.2f} µs per call        '
-            '(with the safety layer)'
+            '(with the safety layer; target ≤ 3)'
         )
     if 'offline' in figures:
         offline = results['offline_s'] = offline_seconds()
-        print(f'offline 60 s scenario:          {offline:8.2f} s wall           (target ≤ 1.5)')
+        print(f'offline 60 s scenario:          {offline:8.2f} s wall           (target ≤ 0.1)')
 
 
 def print_graph(graph_seconds: float, results: Dict[str, Any]) -> None:
@@ -590,7 +592,7 @@ def print_graph(graph_seconds: float, results: Dict[str, Any]) -> None:
     results['graph_one_process_60s_s'] = in_process * 0.06
     print(
         f'node graph, one process:        {in_process:8.1f} µs per step  '
-        f'→ 60 s in {in_process * 0.06:5.1f} s'
+        f'→ 60 s in {in_process * 0.06:5.1f} s  (target ≤ 150 µs)'
     )
     across = graph_step_us(graph_seconds, separate_processes=True)
     results['graph_three_processes_us_per_step'] = across
@@ -598,12 +600,12 @@ def print_graph(graph_seconds: float, results: Dict[str, Any]) -> None:
     print(
         f'node graph, three processes:    {across:8.1f} µs per step  '
         f'→ 60 s in {across * 0.06:5.1f} s'
-        f'  (target ≤ 15 s)'
+        f'  (target ≤ 20 s)'
     )
     ping = results['ping_pong_us'] = ping_pong_us(steps)
     print(f'bare ping-pong, two processes:  {ping:8.1f} µs per round trip')
     results['graph_over_ping_pong'] = across / ping
-    print(f'graph step / ping-pong:         {across / ping:8.2f} ×                (target ≤ 1.5)')
+    print(f'graph step / ping-pong:         {across / ping:8.2f} ×                (target ≤ 1.2)')
 
 
 def print_composed(graph_seconds: float, results: Dict[str, Any]) -> None:

@@ -235,7 +235,7 @@ def _law(b: Dict[str, Any]) -> Optional[str]:
         'ADCBC law, one call',
         f"{f['law_us']:.1f} µs ({f['law_with_safety_us']:.1f} µs with the safety layer, "
         'as the node runs it)',
-        _target(b, 'law_us', ' µs'),
+        _target(b, 'law_with_safety_us', ' µs'),
     )
 
 
@@ -258,7 +258,7 @@ def _graph(b: Dict[str, Any]) -> Optional[str]:
                 'node graph, three nodes in one process',
                 f"{f['graph_one_process_us_per_step']:.0f} µs per step "
                 f"(60 s in {f['graph_one_process_60s_s']:.0f} s)",
-                '—',
+                _target(b, 'graph_one_process_us_per_step', ' µs'),
             ),
             _row(
                 'node graph, three processes',
@@ -278,6 +278,40 @@ def _graph(b: Dict[str, Any]) -> Optional[str]:
             ),
         ]
     )
+
+
+def _composed(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'graph_composed_us_per_step' not in f:
+        return None
+    return _row(
+        'node graph composed in one process (`ac_stack`)',
+        f"{f['graph_composed_us_per_step']:.0f} µs per step "
+        f"(60 s in {f['graph_composed_60s_s']:.0f} s)",
+        _target(b, 'graph_composed_us_per_step', ' µs'),
+    )
+
+
+def _realtime_1khz(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    rows = []
+    for prefix, label in (('', 'default scheduling'), ('fifo_', 'SCHED_FIFO')):
+        for load, when in (('', 'unloaded'), ('hog_', 'under a CPU hog')):
+            key = f'realtime_1khz_{prefix}{load}'
+            if f'{key}jitter_p99_us' not in f:
+                continue
+            jitter, latency = f'{key}jitter_p99_us', f'{key}latency_p99_us'
+            rows.append(
+                _row(
+                    f'realtime plant at 1 kHz, {label}, {when}',
+                    f"jitter p99 {f[jitter]:.0f} µs, command latency p99 {f[latency]:.0f} µs "
+                    f"(mean {f[key + 'latency_mean_us']:.0f} µs)",
+                    f"{_target(b, jitter, ' µs')}; {_target(b, latency, ' µs')}"
+                    if not load
+                    else '—',
+                )
+            )
+    return '\n'.join(rows) or None
 
 
 def _recorder(b: Dict[str, Any]) -> Optional[str]:
@@ -315,7 +349,7 @@ def _replay(b: Dict[str, Any]) -> Optional[str]:
     )
 
 
-SPEED_ROWS = (_law, _offline, _graph, _recorder, _realtime, _replay)
+SPEED_ROWS = (_law, _offline, _graph, _composed, _recorder, _realtime, _realtime_1khz, _replay)
 
 
 def speed_section(bench: Dict[str, Any]) -> str:
