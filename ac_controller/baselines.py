@@ -453,4 +453,3 @@ def law_step(kind, params, t, q1, q2, dq1, dq2, p1, p2, dp1, dp2, ddp1, ddp2, al
     if kind == KIND_LQR:
         return lqr_kernel(*args)
     return constraint_based_law_kernel(*args)
-

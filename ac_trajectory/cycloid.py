@@ -79,9 +79,7 @@ class CycloidTrajectory:
 
     def main_boom(self, t: float) -> Tuple[float, float, float]:
         """P1, Ṗ1, P̈1 (Eqs. 4–6)."""
-        p1, _, v1, _, a1, _ = cycloid_kernel(
-            self.start, self.target, self.duration, self.rho, t
-        )
+        p1, _, v1, _, a1, _ = cycloid_kernel(self.start, self.target, self.duration, self.rho, t)
         return p1, v1, a1
 
     @property

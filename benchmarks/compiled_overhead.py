@@ -72,6 +72,7 @@ def call_overhead() -> None:
     params = np.arange(22.0)
     as_tuple = tuple(params.tolist())
     x = tuple(float(v) for v in range(14))
+
     def plain(a, b, c, d):
         return a + b + c + d
 
