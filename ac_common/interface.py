@@ -17,6 +17,19 @@ PLANT_INFO_TOPIC = (
     '/ac/plant_info'  # latched: dt, last stamp, mode (`ac_common.timeline.PlantInfo`)
 )
 
+# What the loop publishes per step: an observer (a recorder) must be matched on each before
+# the start, or it misses the run's first samples.
+STEP_TOPICS = (
+    CLOCK_TOPIC,
+    JOINT_STATES_TOPIC,
+    PLANT_TRUTH_TOPIC,
+    REFERENCE_TOPIC,
+    EFFORT_COMMAND_TOPIC,
+    CONTROLLER_STATE_TOPIC,
+)
+# The topics only the loop's own peers publish (trajectory, controller).
+PEER_COMMAND_TOPICS = (REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC)
+
 # Every topic of the stack with its ROS type name, in the order data flows.
 STACK_TOPICS: Dict[str, str] = {
     CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',

@@ -6,7 +6,7 @@ import math
 import sys
 import time
 import weakref
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
@@ -503,6 +503,43 @@ def run_node(
             _close(node)
         STOP.ignore()  # nothing is left to stop: a late signal must not kill the exit
         rclpy.try_shutdown()
+
+
+# The final wait for acknowledgements when observers were awaited: a recorder on a loaded
+# machine may take longer than the nodes' 2 s, and what it has not acknowledged is lost.
+OBSERVED_FINISH_SEC = 10.0
+
+
+def unobserved_topics(
+    node: Node, topics: Sequence[str], count: int, loop_nodes: Iterable[Tuple[str, str]]
+) -> List[str]:
+    """Empty once `count` nodes outside `loop_nodes` subscribe to every one of `topics`.
+
+    An observer (a recorder) subscribes to all of them; a node that watches only some (a
+    view of the crane) is not one.  Otherwise: the topics some would-be observer lacks.
+    """
+    loop = set(loop_nodes)
+    subscribers = {
+        topic: {
+            (i.node_namespace, i.node_name) for i in node.get_subscriptions_info_by_topic(topic)
+        }
+        - loop
+        for topic in topics
+    }
+    everywhere = set.intersection(*subscribers.values()) if subscribers else set()
+    if len(everywhere) >= count:
+        return []
+    anywhere = set().union(*subscribers.values())
+    return [t for t in topics if len(subscribers[t]) < count or not anywhere <= subscribers[t]]
+
+
+def publishing_nodes(node: Node, topics: Iterable[str]) -> List[Tuple[str, str]]:
+    """(namespace, name) of every node publishing on any of `topics`."""
+    return [
+        (i.node_namespace, i.node_name)
+        for topic in topics
+        for i in node.get_publishers_info_by_topic(topic)
+    ]
 
 
 def plant_info_from(msg) -> PlantInfo:

@@ -84,6 +84,14 @@ def stack_command(
     return cmd
 
 
+def node_overrides(spec: 'GraphSpec', name: str) -> Mapping[str, object]:
+    """The node's `-p` overrides; a recorded run's plant waits for the recorder to match."""
+    overrides = dict(spec.overrides.get(name) or {})
+    if name == PLANT_PROCESS and spec.bag_dir is not None:
+        overrides.setdefault('wait_for_observers', 1)
+    return overrides
+
+
 @dataclass
 class GraphResult:
     """Exit codes by process name, wall time of the run, and where the logs are."""
@@ -181,7 +189,7 @@ def run_graph(
             start(STACK_PROCESS, stack_command(spec.params_file, spec.overrides, observers))
         else:
             for name in nodes:
-                start(name, node_command(name, spec.params_file, spec.overrides.get(name)))
+                start(name, node_command(name, spec.params_file, node_overrides(spec, name)))
         plant = procs[STACK_PROCESS if spec.composed else PLANT_PROCESS]
         try:
             plant.wait(timeout=spec.timeout_sec)

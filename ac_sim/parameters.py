@@ -116,6 +116,23 @@ SIM_SPECS: List[ParameterSpec] = [
         0.0,
         1e6,
     ),
+    ParameterSpec(
+        'wait_for_observers',
+        0,
+        'hold the start until this many subscribers outside the loop (a recorder, say) are '
+        'matched on every per-step topic, then give them OBSERVED_FINISH_SEC (10 s) at the end '
+        'to acknowledge the run; 0: start as soon as a controller matched',
+        0,
+        64,
+    ),
+    ParameterSpec(
+        'observer_wait_timeout',
+        30.0,
+        'wait_for_observers: how long to hold the start at most before starting anyway, with '
+        'a warning [s of wall time]',
+        0.0,
+        3600.0,
+    ),
 ] + crane_parameter_specs('nominal plant the uncertainty profile starts from')
 SIM_SPECS += realtime_parameter_specs()  # realtime_priority, cpu_affinity
 
@@ -137,6 +154,8 @@ class SimParameters:
     disturbance_torque: Tuple[float, float]
     disturbance_start: float
     disturbance_duration: float
+    wait_for_observers: int
+    observer_wait_timeout: float
     container_mass: float
     main_boom_mass: float
     aux_boom_mass: float

@@ -24,10 +24,12 @@ from ac_common.interface import (
     EFFORT_COMMAND_TOPIC,
     JOINT_NAMES,
     JOINT_STATES_TOPIC,
+    PEER_COMMAND_TOPICS,
     PLANT_INFO_STATUS,
     PLANT_INFO_TOPIC,
     PLANT_TRUTH_STATUS,
     PLANT_TRUTH_TOPIC,
+    STEP_TOPICS,
 )
 from ac_common.parameter_spec import ParameterValueError, typed
 from ac_common.realtime_setup import fine_timer_slack
@@ -35,20 +37,25 @@ from ac_common.ros import (
     DIAGNOSTICS_QOS,
     LOOP_INPUT_QOS,
     LOOP_QOS,
+    OBSERVED_FINISH_SEC,
     PLANT_INFO_QOS,
     REALTIME_STREAM_DEPTH,
     StartupError,
     declare_parameters,
     fresh,
+    publishing_nodes,
     run_node,
     stream_publisher,
+    unobserved_topics,
     user_overrides,
     wait_for_acks,
     with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp, stamp_to_ns, step_count
+from ac_common.stop_signals import STOP
 from ac_common.timeline import PlantInfo
 from ac_sim.drivers import REPORT_PERIOD_NS, Housekeeping, PlantStepper, RealtimeLoop
+from ac_sim.observer_wait import ObserverWait
 from ac_sim.parameters import SIM_SPECS, SimParameters, build_options, build_plant
 from ac_sim.plant_report import Report
 from ac_sim.supervisor import STALL_RESEND_NS, Decision, LogLine, PlantSupervisor, StateSample
@@ -114,6 +121,7 @@ class CraneSimNode(Node):
         self._clock_period_ns = params.clock_period_steps * plant.dt_ns
         self._final_ns = final_step * plant.dt_ns
         self._last_state_ns: Optional[int] = None
+        self._observers = ObserverWait(params.wait_for_observers, params.observer_wait_timeout)
         self._create_publishers(options.mode == 'realtime')
         self._publish_info(params, plant.dt_ns, final_step, options.command_timeout_ns)
         self._command_sub = self.create_subscription(
@@ -235,11 +243,24 @@ class CraneSimNode(Node):
         matched = (
             self._state_pub.get_subscription_count() >= 1
             and self._command_sub.get_publisher_count() >= 1
+            and self._observed()
         )
         self._carry_out(self.supervisor.try_start(matched, time.monotonic_ns()))
         if self.supervisor.started and self._start_timer is not None:
             self.destroy_timer(self._start_timer)
             self._start_timer = None
+
+    def _observed(self) -> bool:
+        """The awaited observers are matched on every per-step topic, or waited for enough."""
+        if self._observers.done:
+            return True
+        loop = [(self.get_namespace(), self.get_name())]
+        loop += publishing_nodes(self, PEER_COMMAND_TOPICS)
+        missing = unobserved_topics(self, STEP_TOPICS, self._observers.count, loop)
+        warning = self._observers.update(missing, time.monotonic())
+        if warning:
+            self.get_logger().warning(warning)
+        return self._observers.done
 
     def _on_subscriber_matched(self, status) -> None:
         if status.current_count_change > 0:
@@ -431,6 +452,8 @@ class CraneSimNode(Node):
 
     def finish(self, timeout_sec: float = 2.0) -> None:
         """Give reliable peers the chance to acknowledge the last samples before exit."""
+        if self._observers.count and STOP.first_at is None:
+            timeout_sec = max(timeout_sec, OBSERVED_FINISH_SEC)  # no signal: nobody is waiting
         wait_for_acks((self._clock_pub, self._state_pub, self._truth_pub), timeout_sec)
 
 

@@ -31,23 +31,23 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from ac_common.interface import (
-    CLOCK_TOPIC,
     CONTROLLER_STATE_TOPIC,
     EFFORT_COMMAND_TOPIC,
-    JOINT_STATES_TOPIC,
-    PLANT_TRUTH_TOPIC,
     REFERENCE_TOPIC,
+    STEP_TOPICS,
 )
 from ac_common.params_file import END_ROS_ARGS, ROS_ARGS, command_line_problem, rcl_message
 from ac_common.ros import (
     EXIT_BUDGET_SEC,
     EXIT_MARGIN_SEC,
     FINISH_TIMEOUT_SEC,
+    OBSERVED_FINISH_SEC,
     SPIN_SLICE_SEC,
     StartupError,
     apply_realtime_setup,
     init_context,
     make_executor,
+    unobserved_topics,
 )
 from ac_common.stop_signals import STOP, wait_for_acks
 from ac_controller.controller_node import NODE_NAME as CONTROLLER_NAME
@@ -68,21 +68,9 @@ DECLARED = {
     TRAJECTORY_NAME: frozenset(s.name for s in TRAJECTORY_SPECS),
     CONTROLLER_NAME: frozenset(s.name for s in CONTROLLER_SPECS),
 }
-# What the stack publishes per step: an observer must be matched on each before the start.
-STEP_TOPICS = (
-    CLOCK_TOPIC,
-    JOINT_STATES_TOPIC,
-    PLANT_TRUTH_TOPIC,
-    REFERENCE_TOPIC,
-    EFFORT_COMMAND_TOPIC,
-    CONTROLLER_STATE_TOPIC,
-)
 # What the plant's peers publish per step; their last samples must reach observers too.
 PEER_TOPICS = (REFERENCE_TOPIC, EFFORT_COMMAND_TOPIC, CONTROLLER_STATE_TOPIC)
 LAST_ANSWER_SEC = 2.0  # after the last state, how long the controller has to answer it
-# The final wait for acknowledgements when observers were awaited: a recorder on a loaded
-# machine may take longer than the nodes' 2 s, and what it has not acknowledged is lost.
-OBSERVED_FINISH_SEC = 10.0
 OBSERVER_POLL_SEC = 0.01  # the match counts change on DDS threads: polled
 WATCH_POLL_SEC = 0.02  # how often the watcher looks at the stop flag and the plant
 
@@ -188,16 +176,8 @@ class Stack:
         return False
 
     def _unobserved_topics(self, count: int) -> List[str]:
-        own = {(n.get_namespace(), n.get_name()) for n in self.nodes}
-        return [
-            topic
-            for topic in STEP_TOPICS
-            if sum(
-                (i.node_namespace, i.node_name) not in own
-                for i in self.sim.get_subscriptions_info_by_topic(topic)
-            )
-            < count
-        ]
+        own = [(n.get_namespace(), n.get_name()) for n in self.nodes]
+        return unobserved_topics(self.sim, STEP_TOPICS, count, own)
 
     # --- the loop -------------------------------------------------------------------------
 

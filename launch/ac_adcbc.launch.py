@@ -109,6 +109,12 @@ def generate_launch_description():
     composed = LaunchConfiguration('composed')
     separate = NotSubstitution(composed)
     sim_time = {'use_sim_time': True}
+    # Recording: the plant holds the start until the recorder is matched on every step topic.
+    observers = Parameter(
+        'wait_for_observers',
+        IfElseSubstitution(LaunchConfiguration('record'), '1', '0'),
+        value_type=int,
+    )
     # One plant or the other runs: duration:= given (it overrides the params file's) or not.
     sims = [
         Node(
@@ -116,7 +122,7 @@ def generate_launch_description():
             executable='ac_sim',
             name='ac_sim',
             output='screen',
-            parameters=[params_file, sim_time],
+            parameters=[params_file, sim_time, observers],
             condition=IfCondition(AndSubstitution(separate, EqualsSubstitution(duration, ''))),
         ),
         Node(
@@ -124,7 +130,7 @@ def generate_launch_description():
             executable='ac_sim',
             name='ac_sim',
             output='screen',
-            parameters=[params_file, sim_time, {'duration': duration}],
+            parameters=[params_file, sim_time, {'duration': duration}, observers],
             condition=IfCondition(AndSubstitution(separate, NotEqualsSubstitution(duration, ''))),
         ),
     ]

@@ -300,3 +300,19 @@ def test_the_plant_ends_the_launch_and_a_failing_plant_fails_it(description, pla
         failed = on_exit(Exited(2), None)
         assert [kind(e) for e in failed] == ['EmitEvent', 'OpaqueFunction']
         assert plant in failed[0].kwargs['event'].kwargs['reason']
+
+
+@pytest.mark.parametrize('record', ['false', 'true'])
+@pytest.mark.parametrize('duration', ['', '6.0'])
+def test_a_recorded_launch_makes_the_plant_wait_for_the_recorder(description, record, duration):
+    """record:=true gives the plant wait_for_observers 1 (an int), so no step goes unrecorded."""
+    (sim,) = [
+        n
+        for n in started(description.args[0], record=record, duration=duration)
+        if n.kwargs['executable'] == 'ac_sim'
+    ]
+    (rule,) = [p for p in sim.kwargs['parameters'] if kind(p) == 'Parameter']
+    assert rule.args[0] == 'wait_for_observers' and rule.kwargs['value_type'] is int
+    assert value(rule.args[1], dict(DEFAULTS, record=record)) == (
+        '1' if record == 'true' else '0'
+    )

@@ -69,3 +69,25 @@ def test_three_processes_run_the_scenario(ros_context, executor, spin, tmp_path,
     assert sorted(commands) == list(offline.stamp_ns)
     effort = np.array([commands[s] for s in sorted(commands)[:-1]])
     assert np.max(np.abs(effort - offline.effort)) <= 1e-6
+
+
+@pytest.mark.parametrize('bag', [None, 'bag'])
+def test_a_recorded_run_makes_the_plant_wait_for_the_recorder(tmp_path, bag):
+    """Without the wait, a recorder slow to start misses the run (the plant exits first)."""
+    from ac_experiment.graph import node_overrides
+
+    spec = GraphSpec(
+        bag_dir=None if bag is None else tmp_path / bag,
+        log_dir=tmp_path / 'log',
+        overrides={'ac_sim': {'duration': 2.0}, 'ac_controller': {'law': 'acbc'}},
+    )
+    expected = {'duration': 2.0} if bag is None else {'duration': 2.0, 'wait_for_observers': 1}
+    assert node_overrides(spec, 'ac_sim') == expected
+    assert node_overrides(spec, 'ac_controller') == {'law': 'acbc'}
+    assert node_overrides(spec, 'ac_trajectory') == {}
+    chosen = GraphSpec(
+        bag_dir=tmp_path / 'bag',
+        log_dir=tmp_path / 'log',
+        overrides={'ac_sim': {'wait_for_observers': 2}},
+    )
+    assert node_overrides(chosen, 'ac_sim') == {'wait_for_observers': 2}
