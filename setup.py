@@ -41,12 +41,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'ac_sim = ac_sim.sim_node:main',
-            'ac_trajectory = ac_trajectory.trajectory_node:main',
-            'ac_controller = ac_controller.controller_node:main',
-            'ac_stack = ac_stack.stack_node:main',
-            'ac_record = ac_bag.record_node:main',
-            'ac_replay = ac_bag.replay_node:main',
+            'ac_sim = ac_stack.programs:ac_sim',
+            'ac_trajectory = ac_stack.programs:ac_trajectory',
+            'ac_controller = ac_stack.programs:ac_controller',
+            'ac_stack = ac_stack.programs:ac_stack',
+            'ac_record = ac_stack.programs:ac_record',
+            'ac_replay = ac_stack.programs:ac_replay',
             'ac_analyze = ac_analysis.analyze:main',
             'ac_run = ac_experiment.run_cli:main',
             'ac_experiment = ac_experiment.experiment_cli:main',

@@ -11,6 +11,11 @@ bytes, log time, re-sent copies, signals, a full disk) is in docs/design.md.
 
 from __future__ import annotations
 
+if __name__ == '__main__':  # `python -m`: a signal while the imports load only sets the flag
+    from ac_common.stop_flag import STOP as _EARLY_STOP
+
+    _EARLY_STOP.install()
+
 import argparse
 import sys
 import time

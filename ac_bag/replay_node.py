@@ -30,6 +30,11 @@ header stamps, which is what the controller matches state and reference by; use
 
 from __future__ import annotations
 
+if __name__ == '__main__':  # `python -m`: a signal while the imports load only sets the flag
+    from ac_common.stop_flag import STOP as _EARLY_STOP
+
+    _EARLY_STOP.install()
+
 import argparse
 import sys
 import time

@@ -9,6 +9,11 @@ leads the plant) and are held by stamp.  Inputs count when on the plant's timeli
 
 from __future__ import annotations
 
+if __name__ == '__main__':  # `python -m`: a signal while the imports load only sets the flag
+    from ac_common.stop_flag import STOP as _EARLY_STOP
+
+    _EARLY_STOP.install()
+
 import time
 from typing import Dict
 

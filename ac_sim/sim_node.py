@@ -6,6 +6,11 @@ and translates messages; `docs/design.md` describes the lockstep and real-time p
 
 from __future__ import annotations
 
+if __name__ == '__main__':  # `python -m`: a signal while the imports load only sets the flag
+    from ac_common.stop_flag import STOP as _EARLY_STOP
+
+    _EARLY_STOP.install()
+
 import gc
 import time
 from operator import attrgetter

@@ -18,6 +18,11 @@ this process are matched on every per-step topic (for at most `--wait-timeout` s
 
 from __future__ import annotations
 
+if __name__ == '__main__':  # `python -m`: a signal while the imports load only sets the flag
+    from ac_common.stop_flag import STOP as _EARLY_STOP
+
+    _EARLY_STOP.install()
+
 import argparse
 import sys
 import threading

@@ -21,6 +21,7 @@ CORE = [
     'ac_common/realtime_setup.py',
     'ac_common/ros_arguments.py',
     'ac_common/stamps.py',
+    'ac_common/stop_flag.py',
     'ac_common/timeline.py',
     'ac_common/types.py',
 ]

@@ -1,0 +1,52 @@
+"""The node executables' entry points: the stop flag first, then the node's imports.
+
+Importing a node module takes about 1.5 s (rclpy, numba, the compiled kernels).  A
+console script that imported it directly would die of a signal that arrives meanwhile
+(a KeyboardInterrupt traceback, or killed by SIGTERM); here the flag takes it, and the
+node's main() then exits 0 at once.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from ac_common.stop_flag import STOP
+
+NODE_PROGRAMS = {
+    'ac_sim': 'ac_sim.sim_node',
+    'ac_trajectory': 'ac_trajectory.trajectory_node',
+    'ac_controller': 'ac_controller.controller_node',
+    'ac_stack': 'ac_stack.stack_node',
+    'ac_record': 'ac_bag.record_node',
+    'ac_replay': 'ac_bag.replay_node',
+}
+
+
+def run_program(name: str) -> int:
+    """Install the stop flag, import the program's module, run its main()."""
+    STOP.install()
+    return importlib.import_module(NODE_PROGRAMS[name]).main()
+
+
+def ac_sim() -> int:
+    return run_program('ac_sim')
+
+
+def ac_trajectory() -> int:
+    return run_program('ac_trajectory')
+
+
+def ac_controller() -> int:
+    return run_program('ac_controller')
+
+
+def ac_stack() -> int:
+    return run_program('ac_stack')
+
+
+def ac_record() -> int:
+    return run_program('ac_record')
+
+
+def ac_replay() -> int:
+    return run_program('ac_replay')
