@@ -143,6 +143,11 @@ def format_table(
             f'{label}: {m.duration_s:.3f} s; e from {m.error_source}, '
             f'ϑ from {m.bound_source or "nowhere"}'
         )
+        if m.measured_joints is not None:  # the bound is judged on the true error
+            seen = ', '.join(
+                f'{j.joint} {_fmt(j.max_bound_ratio, ".4f")}' for j in m.measured_joints
+            )
+            lines.append(f'  measured max|e|/ϑ (from {m.measured_error_source}): {seen}')
         if m.alpha_range is not None:
             lines.append(
                 '  α̃ range: '

@@ -146,6 +146,9 @@ class RunMetrics:
     error_source: str
     bound_source: Optional[str]
     skipped_topics: Dict[str, str] = field(default_factory=dict)
+    # The error the controller saw (measured q − P), when `joints` judge the true one.
+    measured_joints: Optional[List[JointMetrics]] = None
+    measured_error_source: Optional[str] = None
 
     def to_dict(self) -> Dict[str, Any]:
         return {
@@ -163,4 +166,8 @@ class RunMetrics:
             'missing': dict(self.missing),
             'duplicates': dict(self.duplicates),
             'skipped_topics': dict(self.skipped_topics),
+            'measured_error_source': self.measured_error_source,
+            'measured_joints': None
+            if self.measured_joints is None
+            else [j.to_dict() for j in self.measured_joints],
         }

@@ -63,7 +63,7 @@ class RecordedRun:
     controller_state: Optional[StampedSeries]  # one column per STATE_KEYS key
     skipped_topics: Dict[str, str] = field(default_factory=dict)
     plant_truth: Optional[StampedSeries] = (
-        None  # one column per ac_common.crane_model.TRUTH_KEYS key
+        None  # one column per TRUTH_KEYS and TRUTH_STATE_KEYS key (ac_common.crane_model)
     )
 
 

@@ -1,6 +1,7 @@
 """From a RecordedRun to the series the metrics and plots use, and to RunMetrics.
 
-e and ϑ come from /ac/controller_state when the bag has it, else from q − P and a given bound.
+e and ϑ come from /ac/controller_state when the bag has it, else from q − P and a given bound;
+the bound is judged on the true error (the true q of /ac/plant_truth) when the bag has it.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from ac_common.interface import (
     EFFORT_COMMAND_TOPIC,
     JOINT_NAMES,
     JOINT_STATES_TOPIC,
+    PLANT_TRUTH_TOPIC,
     REFERENCE_TOPIC,
 )
 from ac_common.parameter_spec import resolve
@@ -95,6 +97,32 @@ def tracking(run: RecordedRun, bound: Optional[PerformanceBound] = None) -> Trac
     return Tracking(t, q - p, theta, source, 'params')
 
 
+TRUE_POSITION_KEYS = ('q1', 'q2')  # ac_common.crane_model.TRUTH_STATE_KEYS
+
+
+def true_tracking(run: RecordedRun, measured: Tracking) -> Optional[Tracking]:
+    """The crane's own error q − P, from /ac/plant_truth's true q; None if the bag lacks it.
+
+    With sensor noise or a measurement delay the error the controller sees (`measured`)
+    is not the crane's; the bound is judged on this one.  ϑ is `measured`'s, by stamp.
+    """
+    truth, ref = run.plant_truth, run.reference
+    if truth is None or ref is None or not all(k in truth.columns for k in TRUE_POSITION_KEYS):
+        return None
+    stamps, it, ir = matched(truth, ref)
+    bound = None
+    if measured.bound is not None:
+        bound_stamps = np.rint(measured.time * 1e9).astype(np.int64)
+        stamps, keep, ib = np.intersect1d(stamps, bound_stamps, return_indices=True)
+        it, ir, bound = it[keep], ir[keep], measured.bound[ib]
+    if stamps.size == 0:
+        return None
+    q = _columns(truth, TRUE_POSITION_KEYS)[it]
+    error = q - ref.columns['position'][ir]
+    source = f'{PLANT_TRUTH_TOPIC} - {REFERENCE_TOPIC}'
+    return Tracking(stamps / 1e9, error, bound, source, measured.bound_source)
+
+
 def effort(run: RecordedRun) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     """(t [s], u [N·m]) from /ac/effort_command, else from the controller state, else None."""
     if run.effort_command is not None:
@@ -145,8 +173,14 @@ def _missing(run: RecordedRun) -> dict:
 
 
 def summarize(run: RecordedRun, bound: Optional[PerformanceBound] = None) -> RunMetrics:
-    """RunMetrics of a recorded run (see `tracking` for where e and ϑ come from)."""
-    tr = tracking(run, bound)
+    """RunMetrics of a recorded run (see `tracking` for where e and ϑ come from).
+
+    With the true state on /ac/plant_truth, `joints` judge the true error and
+    `measured_joints` give the error the controller saw beside it.
+    """
+    measured = tracking(run, bound)
+    true = true_tracking(run, measured)
+    tr = measured if true is None else true
     u = effort(run)
     alpha = adaptive_gain(run)
     topics = {
@@ -179,6 +213,17 @@ def summarize(run: RecordedRun, bound: Optional[PerformanceBound] = None) -> Run
         error_source=tr.error_source,
         bound_source=tr.bound_source,
         skipped_topics=dict(run.skipped_topics),
+        measured_joints=None
+        if true is None
+        else joint_metrics(
+            JOINT_NAMES,
+            measured.time,
+            measured.error,
+            measured.bound,
+            None if u is None else u[0],
+            None if u is None else u[1],
+        ),
+        measured_error_source=None if true is None else measured.error_source,
     )
 
 

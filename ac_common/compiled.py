@@ -60,6 +60,7 @@ ARRAY2 = types.Array(types.float64, 2, 'C')  # a contiguous float64 matrix (rows
 KERNEL_SOURCES = (
     'ac_common/compiled.py',
     'ac_common/crane_model.py',
+    'ac_common/plant_effects.py',
     'ac_trajectory/cycloid.py',
     'ac_controller/adcbc.py',
     'ac_controller/performance_bound.py',

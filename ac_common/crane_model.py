@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Tuple, Union
+from typing import Callable, Optional, Sequence, Tuple, Union
 
 from ac_common.compiled import F8, I8, floats, kernel, vector
 from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds
@@ -153,48 +153,113 @@ def acceleration_kernel(p, q1, q2, dq1, dq2, u1, u2):
 # The uncertainty profiles by code (`UncertaintyProfile.code`).
 PROFILE_NOMINAL = 0
 PROFILE_PAPER_SEC52 = 1
+PROFILE_SINUSOIDAL = 2
+
+# The coefficients of a profile, one tuple (`UncertaintyProfile.coefficients`):
+# (a_m, a_L, a_l, ω_m, ω_L, ω_l, φ_m, φ_L, φ_l, s1, s2, Δm, t_p); the sinusoid's
+# amplitudes, frequencies [rad/s] and phases [rad] of m, L, l, the boom mass scales, and the
+# payload Δm [kg] that lands in the container at t_p [s] (with any profile).
+COEFFICIENT_COUNT = 13
+U13 = vector(COEFFICIENT_COUNT)
+ProfileCoefficients = Tuple[float, ...]
+# The Sec. 5.2 values of the sinusoidal profile (EQUATIONS.md §6).
+SEC52_AMPLITUDE = (0.02, 0.02, 0.01)
+SEC52_FREQUENCY = (1.0, 1.0, 1.0)
+SEC52_PHASE = (0.0, math.pi / 4.0, math.pi / 3.0)
+SEC52_BOOM_MASS_SCALE = (1.02, 1.01)
 
 
-@kernel(I8, P6, F8)
-def profile_kernel(code, base, t):
+@kernel(I8, P6, U13, F8)
+def profile_kernel(code, base, coefficients, t):
     """The true parameters at time t [s] of profile `code` around `base` (EQUATIONS.md §6).
+
+    Signature: (code int64, base (m, m1, m2, L, l, g), coefficients U13, t float64) →
+    (m, m1, m2, L, l, g).
 
     nominal: `base` at every time.  paper_sec52: m = mᴺ(1 + 0.02 sin t), m1 = 1.02 m1ᴺ,
     m2 = 1.01 m2ᴺ, L = Lᴺ(1 + 0.02 sin(t + π/4)), l = lᴺ(1 + 0.01 sin(t + π/3)).
-    ρ = 1.01 ρᴺ has no effect on M, C, G (see the module docstring).
+    sinusoidal: m = mᴺ(1 + a_m sin(ω_m t + φ_m)), L = Lᴺ(1 + a_L sin(ω_L t + φ_L)),
+    l = lᴺ(1 + a_l sin(ω_l t + φ_l)), m1 = s1 m1ᴺ, m2 = s2 m2ᴺ.  ρ = 1.01 ρᴺ has no effect on
+    M, C, G (see the module docstring).  Then, with every profile, the payload: m + Δm from
+    t ≥ t_p on (Δm = 0 leaves m untouched, bit for bit).
     """
     m, m1, m2, L, l, g = base
     if code == PROFILE_PAPER_SEC52:
-        return (
+        m, m1, m2, L, l = (
             m * (1.0 + 0.02 * math.sin(t)),
             1.02 * m1,
             1.01 * m2,
             L * (1.0 + 0.02 * math.sin(t + math.pi / 4.0)),
             l * (1.0 + 0.01 * math.sin(t + math.pi / 3.0)),
-            g,
         )
-    return base
+    elif code == PROFILE_SINUSOIDAL:
+        am, aL, al, wm, wL, wl, pm, pL, pl, s1, s2, _, _ = coefficients
+        m, m1, m2, L, l = (
+            m * (1.0 + am * math.sin(wm * t + pm)),
+            s1 * m1,
+            s2 * m2,
+            L * (1.0 + aL * math.sin(wL * t + pL)),
+            l * (1.0 + al * math.sin(wl * t + pl)),
+        )
+    payload, landing = coefficients[11], coefficients[12]
+    if payload != 0.0 and t >= landing:
+        m = m + payload
+    return (m, m1, m2, L, l, g)
 
 
-@kernel(P6, P6, P6, *floats(7))
-def rk4_kernel(p0, ph, p1, dt, q1, q2, v1, v2, u1, u2):
-    """One RK4 step with the parameters p0, ph, p1 at t, t + dt/2, t + dt; see `rk4_step`."""
+# Friction (b1, b2, c1, c2, v_s): viscous [N·m·s/rad], Coulomb [N·m], velocity scale [rad/s].
+F5 = vector(5)
+FrictionVector = Tuple[float, float, float, float, float]
+NO_FRICTION: FrictionVector = (0.0, 0.0, 0.0, 0.0, 0.01)
+
+
+@kernel(F5, F8, F8)
+def friction_kernel(friction, v1, v2):
+    """τ_f,i = −b_i q̇_i − c_i tanh(q̇_i / v_s) at the joint velocities [N·m] (not clipped)."""
+    b1, b2, c1, c2, vs = friction
+    return (-b1 * v1 - c1 * math.tanh(v1 / vs), -b2 * v2 - c2 * math.tanh(v2 / vs))
+
+
+@kernel(F5, *floats(4))
+def stage_torque_kernel(friction, u1, u2, v1, v2):
+    """The torque u + τ_f(q̇) of one RK4 stage; u itself without friction (bit for bit)."""
+    b1, b2, c1, c2, _ = friction
+    if b1 == 0.0 and b2 == 0.0 and c1 == 0.0 and c2 == 0.0:
+        return (u1, u2)
+    f1, f2 = friction_kernel(friction, v1, v2)
+    return (u1 + f1, u2 + f2)
+
+
+@kernel(P6, F5, F8, F8, F8, F8, F8, F8)
+def stage_acceleration_kernel(p, friction, q1, q2, v1, v2, u1, u2):
+    """q̈ in one RK4 stage: Eq. 1 under u + τ_f of that stage's velocity."""
+    w1, w2 = stage_torque_kernel(friction, u1, u2, v1, v2)
+    return acceleration_kernel(p, q1, q2, v1, v2, w1, w2)
+
+
+@kernel(P6, P6, P6, F5, *floats(7))
+def rk4_kernel(p0, ph, p1, friction, dt, q1, q2, v1, v2, u1, u2):
+    """One RK4 step with the parameters p0, ph, p1 at t, t + dt/2, t + dt; see `rk4_step`.
+
+    Signature: (p0, ph, p1 P6, friction F5, dt, q1, q2, v1, v2, u1, u2 float64) →
+    (q1, q2, v1, v2) at t + dt.  Friction is evaluated in each stage with its velocity.
+    """
     h = 0.5 * dt
-    a1, a2 = acceleration_kernel(p0, q1, q2, v1, v2, u1, u2)
+    a1, a2 = stage_acceleration_kernel(p0, friction, q1, q2, v1, v2, u1, u2)
     k1q1, k1q2, k1v1, k1v2 = v1, v2, a1, a2
 
-    b1, b2 = acceleration_kernel(
-        ph, q1 + h * k1q1, q2 + h * k1q2, v1 + h * k1v1, v2 + h * k1v2, u1, u2
+    b1, b2 = stage_acceleration_kernel(
+        ph, friction, q1 + h * k1q1, q2 + h * k1q2, v1 + h * k1v1, v2 + h * k1v2, u1, u2
     )
     k2q1, k2q2, k2v1, k2v2 = v1 + h * k1v1, v2 + h * k1v2, b1, b2
 
-    c1, c2 = acceleration_kernel(
-        ph, q1 + h * k2q1, q2 + h * k2q2, v1 + h * k2v1, v2 + h * k2v2, u1, u2
+    c1, c2 = stage_acceleration_kernel(
+        ph, friction, q1 + h * k2q1, q2 + h * k2q2, v1 + h * k2v1, v2 + h * k2v2, u1, u2
     )
     k3q1, k3q2, k3v1, k3v2 = v1 + h * k2v1, v2 + h * k2v2, c1, c2
 
-    d1, d2 = acceleration_kernel(
-        p1, q1 + dt * k3q1, q2 + dt * k3q2, v1 + dt * k3v1, v2 + dt * k3v2, u1, u2
+    d1, d2 = stage_acceleration_kernel(
+        p1, friction, q1 + dt * k3q1, q2 + dt * k3q2, v1 + dt * k3v1, v2 + dt * k3v2, u1, u2
     )
     k4q1, k4q2, k4v1, k4v2 = v1 + dt * k3v1, v2 + dt * k3v2, d1, d2
 
@@ -207,13 +272,17 @@ def rk4_kernel(p0, ph, p1, dt, q1, q2, v1, v2, u1, u2):
     )
 
 
-@kernel(I8, P6, *floats(8))
-def rk4_profile_kernel(code, base, t, dt, q1, q2, v1, v2, u1, u2):
-    """`rk4_kernel` with the parameters of profile `code` at the stage times."""
-    p0 = profile_kernel(code, base, t)
-    ph = profile_kernel(code, base, t + 0.5 * dt)
-    p1 = profile_kernel(code, base, t + dt)
-    return rk4_kernel(p0, ph, p1, dt, q1, q2, v1, v2, u1, u2)
+@kernel(I8, P6, U13, F5, *floats(8))
+def rk4_profile_kernel(code, base, coefficients, friction, t, dt, q1, q2, v1, v2, u1, u2):
+    """`rk4_kernel` with the parameters of profile `code` at the stage times.
+
+    Signature: (code int64, base P6, coefficients U13, friction F5, t, dt, q1, q2, v1, v2,
+    u1, u2 float64) → (q1, q2, v1, v2).  The stage times are t, t + 0.5·dt and t + dt.
+    """
+    p0 = profile_kernel(code, base, coefficients, t)
+    ph = profile_kernel(code, base, coefficients, t + 0.5 * dt)
+    p1 = profile_kernel(code, base, coefficients, t + dt)
+    return rk4_kernel(p0, ph, p1, friction, dt, q1, q2, v1, v2, u1, u2)
 
 
 # --- the functions on CraneParameters ---------------------------------------------------
@@ -344,18 +413,25 @@ class UncertaintyProfile:
     """The true parameters as a function of time: `profile(t)` → CraneParameters.
 
     `code` names the compiled profile (`profile_kernel`); `base` is the parameter set it
-    varies around.  The plant and the compiled loop evaluate it inside the RK4 step.
+    varies around; `coefficients` are its U13 tuple (sinusoid and payload, see
+    `profile_coefficients`).  The plant and the compiled loop evaluate it inside the RK4 step.
     """
 
     code: int
     base: CraneParameters = NOMINAL_PARAMETERS
+    coefficients: ProfileCoefficients = field(default_factory=lambda: profile_coefficients())
     base_vector: ParameterVector = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'base_vector', self.base.vector)
+        object.__setattr__(self, 'coefficients', tuple(float(c) for c in self.coefficients))
+        if len(self.coefficients) != COEFFICIENT_COUNT:
+            raise ValueError(
+                f'a profile takes {COEFFICIENT_COUNT} coefficients, got {len(self.coefficients)}'
+            )
 
     def __call__(self, t: float) -> CraneParameters:
-        return CraneParameters(*profile_kernel(self.code, self.base_vector, t))
+        return CraneParameters(*profile_kernel(self.code, self.base_vector, self.coefficients, t))
 
 
 # Any callable t → CraneParameters is a profile; an `UncertaintyProfile` is stepped in
@@ -363,29 +439,94 @@ class UncertaintyProfile:
 ParameterProfile = Union[UncertaintyProfile, Callable[[float], CraneParameters]]
 
 
-def nominal_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> UncertaintyProfile:
+def profile_coefficients(
+    amplitude: Sequence[float] = SEC52_AMPLITUDE,
+    frequency: Sequence[float] = SEC52_FREQUENCY,
+    phase: Sequence[float] = SEC52_PHASE,
+    boom_mass_scale: Sequence[float] = SEC52_BOOM_MASS_SCALE,
+    payload_mass: float = 0.0,
+    payload_time: float = 0.0,
+) -> ProfileCoefficients:
+    """The U13 tuple `profile_kernel` takes, from the `ac_sim` parameters' values.
+
+    Parameters
+    ----------
+    amplitude
+        (a_m, a_L, a_l) of the sinusoidal profile [1].
+    frequency
+        (ω_m, ω_L, ω_l) [rad/s].
+    phase
+        (φ_m, φ_L, φ_l) [rad].
+    boom_mass_scale
+        (s1, s2): m1 = s1·m1ᴺ, m2 = s2·m2ᴺ.
+    payload_mass, payload_time
+        Δm [kg] added to the container mass at every stage time ≥ t_p [s] (any profile).
+    """
+    values = (*amplitude, *frequency, *phase, *boom_mass_scale, payload_mass, payload_time)
+    if len(values) != COEFFICIENT_COUNT:
+        raise ValueError(
+            'amplitude, frequency and phase take 3 values each and boom_mass_scale 2, got '
+            f'{list(amplitude)!r}, {list(frequency)!r}, {list(phase)!r}, '
+            f'{list(boom_mass_scale)!r}'
+        )
+    return tuple(float(v) for v in values)
+
+
+def nominal_profile(
+    base: CraneParameters = NOMINAL_PARAMETERS, coefficients: Optional[ProfileCoefficients] = None
+) -> UncertaintyProfile:
     """The nominal plant: the true parameters are the base parameters at every time."""
-    return UncertaintyProfile(PROFILE_NOMINAL, base)
+    return UncertaintyProfile(PROFILE_NOMINAL, base, coefficients or profile_coefficients())
 
 
-def paper_sec52_profile(base: CraneParameters = NOMINAL_PARAMETERS) -> UncertaintyProfile:
+def paper_sec52_profile(
+    base: CraneParameters = NOMINAL_PARAMETERS, coefficients: Optional[ProfileCoefficients] = None
+) -> UncertaintyProfile:
     """Sec. 5.2 time-varying uncertainty (EQUATIONS.md §6, `profile_kernel`).
 
     m = mᴺ(1 + 0.02 sin t), m1 = 1.02 m1ᴺ, m2 = 1.01 m2ᴺ,
     L = Lᴺ(1 + 0.02 sin(t + π/4)), l = lᴺ(1 + 0.01 sin(t + π/3)).
-    ρ = 1.01 ρᴺ has no effect on M, C, G (see the module docstring).
+    ρ = 1.01 ρᴺ has no effect on M, C, G (see the module docstring).  Of `coefficients`
+    only the payload is used; the sinusoid is the paper's.
     """
-    return UncertaintyProfile(PROFILE_PAPER_SEC52, base)
+    return UncertaintyProfile(PROFILE_PAPER_SEC52, base, coefficients or profile_coefficients())
+
+
+def sinusoidal_profile(
+    base: CraneParameters = NOMINAL_PARAMETERS, coefficients: Optional[ProfileCoefficients] = None
+) -> UncertaintyProfile:
+    """Any sinusoidal uncertainty (`profile_kernel`); the default coefficients are Sec. 5.2's.
+
+    m = mᴺ(1 + a_m sin(ω_m t + φ_m)), L = Lᴺ(1 + a_L sin(ω_L t + φ_L)),
+    l = lᴺ(1 + a_l sin(ω_l t + φ_l)), m1 = s1·m1ᴺ, m2 = s2·m2ᴺ.
+    """
+    return UncertaintyProfile(PROFILE_SINUSOIDAL, base, coefficients or profile_coefficients())
 
 
 UNCERTAINTY_PROFILES = {
     'nominal': nominal_profile,
     'paper_sec52': paper_sec52_profile,
+    'sinusoidal': sinusoidal_profile,
 }
 
 
-def make_profile(name: str, base: CraneParameters = NOMINAL_PARAMETERS) -> UncertaintyProfile:
-    """Look a profile up by name; ValueError lists the known names."""
+def make_profile(
+    name: str,
+    base: CraneParameters = NOMINAL_PARAMETERS,
+    coefficients: Optional[ProfileCoefficients] = None,
+) -> UncertaintyProfile:
+    """Look a profile up by name; ValueError lists the known names.
+
+    Parameters
+    ----------
+    name
+        One of UNCERTAINTY_PROFILES.
+    base
+        The nominal parameters it varies around.
+    coefficients
+        From `profile_coefficients` (the sinusoid's values and the payload); default: the
+        Sec. 5.2 sinusoid, no payload.
+    """
     try:
         factory = UNCERTAINTY_PROFILES[name]
     except KeyError:
@@ -393,7 +534,33 @@ def make_profile(name: str, base: CraneParameters = NOMINAL_PARAMETERS) -> Uncer
             f'unknown uncertainty profile {name!r}; '
             f'known: {", ".join(sorted(UNCERTAINTY_PROFILES))}'
         ) from None
-    return factory(base)
+    return factory(base, coefficients)
+
+
+@kernel(I8, P6, U13, F8, I8)
+def lightest_container_mass_kernel(code, base, coefficients, dt, n):
+    """The minimum of the true m over the stage times t_k, t_k + dt/2 (k = 0 … n) of a run [kg]."""
+    lightest = math.inf
+    for k in range(n + 1):
+        t = k * dt
+        for ts in (t, t + 0.5 * dt):
+            m = profile_kernel(code, base, coefficients, ts)[0]
+            if m < lightest:
+                lightest = m
+    return lightest
+
+
+def check_container_mass(profile: UncertaintyProfile, dt_ns: int, steps: int) -> None:
+    """ValueError naming `payload_mass` when m(t) + Δm ≤ 0 at a stage time of the run."""
+    dt = dt_ns / NANOSECONDS_PER_SECOND
+    lightest = lightest_container_mass_kernel(
+        profile.code, profile.base_vector, profile.coefficients, dt, steps
+    )
+    if not lightest > 0.0:
+        raise ValueError(
+            f"parameter 'payload_mass' = {profile.coefficients[11]!r} kg leaves the container "
+            f'mass m(t) + Δm at {lightest!r} kg during the run: it must stay > 0'
+        )
 
 
 # --- integration ------------------------------------------------------------------------
@@ -410,7 +577,13 @@ class CraneState:
 
 
 def rk4_step(
-    profile: ParameterProfile, t: float, dt: float, state: CraneState, u1: float, u2: float
+    profile: ParameterProfile,
+    t: float,
+    dt: float,
+    state: CraneState,
+    u1: float,
+    u2: float,
+    friction: FrictionVector = NO_FRICTION,
 ) -> CraneState:
     """One classical RK4 step with u held over [t, t + dt].
 
@@ -426,6 +599,8 @@ def rk4_step(
         q, q̇ at t.
     u1, u2
         Joint torques held over the step [N·m].
+    friction
+        (b1, b2, c1, c2, v_s): τ_f(q̇) is added to u in each stage (`friction_kernel`).
 
     Returns
     -------
@@ -438,14 +613,17 @@ def rk4_step(
     """
     s = state
     if isinstance(profile, UncertaintyProfile):
+        code, base, coefficients = profile.code, profile.base_vector, profile.coefficients
         return CraneState(
             *rk4_profile_kernel(
-                profile.code, profile.base_vector, t, dt, s.q1, s.q2, s.dq1, s.dq2, u1, u2
+                code, base, coefficients, friction, t, dt, s.q1, s.q2, s.dq1, s.dq2, u1, u2
             )
         )
     p0, ph, p1 = profile(t), profile(t + 0.5 * dt), profile(t + dt)
     return CraneState(
-        *rk4_kernel(p0.vector, ph.vector, p1.vector, dt, s.q1, s.q2, s.dq1, s.dq2, u1, u2)
+        *rk4_kernel(
+            p0.vector, ph.vector, p1.vector, friction, dt, s.q1, s.q2, s.dq1, s.dq2, u1, u2
+        )
     )
 
 
@@ -459,6 +637,9 @@ TRUTH_KEYS = (
     'M12',
     'M22',
 )
+# The true state, published beside the parameters: with sensor noise or a measurement
+# delay /joint_states is not the crane's state.
+TRUTH_STATE_KEYS = ('q1', 'q2', 'dq1', 'dq2')
 
 
 def ground_truth(params: CraneParameters, q2: float) -> Tuple[Tuple[str, float], ...]:
@@ -492,10 +673,17 @@ class CranePlant:
     calls the same `rk4_profile_kernel`), so they agree bit for bit.
     """
 
-    def __init__(self, profile: ParameterProfile, dt_ns: int, initial_state: CraneState):
+    def __init__(
+        self,
+        profile: ParameterProfile,
+        dt_ns: int,
+        initial_state: CraneState,
+        friction: FrictionVector = NO_FRICTION,
+    ):
         if dt_ns <= 0:
             raise ValueError(f'dt must be > 0, got {dt_ns} ns')
         self.profile = profile
+        self.friction = friction
         self.dt_ns = int(dt_ns)
         self.dt = self.dt_ns / NANOSECONDS_PER_SECOND
         self.step_index = 0
@@ -506,12 +694,14 @@ class CranePlant:
         return self.step_index * self.dt_ns
 
     def ground_truth(self) -> Tuple[Tuple[str, float], ...]:
-        """True parameters and M at the current state (see `ground_truth`)."""
-        return ground_truth(self.profile(stamp_seconds(self.stamp_ns)), self.state.q2)
+        """True parameters and M at the current state (see `ground_truth`), then the state."""
+        s = self.state
+        truth = ground_truth(self.profile(stamp_seconds(self.stamp_ns)), s.q2)
+        return truth + tuple(zip(TRUTH_STATE_KEYS, (s.q1, s.q2, s.dq1, s.dq2)))
 
     def step(self, u1: float, u2: float) -> CraneState:
         """Hold u over [t_k, t_k + dt] and advance to t_{k+1}."""
         t = stamp_seconds(self.stamp_ns)
-        self.state = rk4_step(self.profile, t, self.dt, self.state, u1, u2)
+        self.state = rk4_step(self.profile, t, self.dt, self.state, u1, u2, self.friction)
         self.step_index += 1
         return self.state

@@ -21,13 +21,31 @@ import numpy as np
 
 from ac_common.compiled import ARRAY, ARRAY2, B1, F8, I8, floats, kernel, record, vector
 from ac_common.crane_model import (
+    F5,
     NOMINAL_PARAMETERS,
     P6,
+    U13,
     CraneParameters,
     CranePlant,
     CraneState,
+    ProfileCoefficients,
+    UncertaintyProfile,
+    check_container_mass,
     make_profile,
+    profile_coefficients,
     rk4_profile_kernel,
+)
+from ac_common.plant_effects import (
+    A4,
+    S6,
+    PlantCore,
+    PlantEffects,
+    actuator_kernel,
+    actuator_vector,
+    delayed_index,
+    disturbance_kernel,
+    measure_row_kernel,
+    noise_matrix,
 )
 from ac_common.stamps import NANOSECONDS_PER_SECOND, stamp_seconds, step_count
 from ac_controller.adcbc import AdaptiveController, ControlOutput, Transformed, alpha_step_kernel
@@ -52,6 +70,10 @@ class Scenario:
     initial_state: CraneState = field(default_factory=paper_initial_state)
     uncertainty_profile: str = 'paper_sec52'
     plant: CraneParameters = NOMINAL_PARAMETERS
+    # The sinusoid's values and the payload (`profile_coefficients`).
+    coefficients: ProfileCoefficients = profile_coefficients()
+    # Friction, actuator, effort limit, disturbance and sensors (all off by default).
+    effects: PlantEffects = PlantEffects()
     trajectory: CycloidTrajectory = CycloidTrajectory()
 
     @property
@@ -69,7 +91,12 @@ class Scenario:
             raise ValueError(f'initial state must be finite, got {s!r}')
         self.plant.validate()
         self.trajectory.validate()
-        make_profile(self.uncertainty_profile, self.plant)
+        self.effects.validate()
+        check_container_mass(self.profile(), self.dt_ns, self.step_count)
+
+    def profile(self) -> UncertaintyProfile:
+        """The true parameters over time (ValueError for an unknown profile)."""
+        return make_profile(self.uncertainty_profile, self.plant, self.coefficients)
 
 
 @dataclass
@@ -84,6 +111,18 @@ class ClosedLoopResult:
     effort: np.ndarray
     alpha: np.ndarray  # α̃ used at each control step
     outputs: List[ControlOutput]
+    # What /joint_states carries (delayed, noisy, quantised); the true state by default.
+    measured_position: Optional[np.ndarray] = None
+    measured_velocity: Optional[np.ndarray] = None
+    applied_effort: Optional[np.ndarray] = None  # a_k held over step k (the actuator's)
+
+    def __post_init__(self) -> None:
+        if self.measured_position is None:
+            self.measured_position = self.position
+        if self.measured_velocity is None:
+            self.measured_velocity = self.velocity
+        if self.applied_effort is None:
+            self.applied_effort = self.effort
 
     @property
     def time(self) -> np.ndarray:
@@ -91,11 +130,21 @@ class ClosedLoopResult:
 
     @property
     def error(self) -> np.ndarray:
+        """The true tracking error q − P (the crane's, which the bound is about)."""
         return self.position - self.reference
 
+    @property
+    def measured_error(self) -> np.ndarray:
+        """The error the controller saw: measured q − P."""
+        return self.measured_position - self.reference
+
     def max_bound_ratio(self) -> np.ndarray:
-        """Max over t of |e_i|/ϑ_i per joint (< 1 means the DDCP held)."""
+        """Max over t of the true |e_i|/ϑ_i per joint (< 1 means the DDCP held)."""
         return np.max(np.abs(self.error) / self.bound, axis=0)
+
+    def max_measured_bound_ratio(self) -> np.ndarray:
+        """Max over t of the measured |e_i|/ϑ_i per joint."""
+        return np.max(np.abs(self.measured_error) / self.bound, axis=0)
 
 
 def run_closed_loop(
@@ -124,18 +173,39 @@ def run_closed_loop(
     if step is None:
         return run_stepwise(scenario, law, keep_outputs, steps)
     scenario.validate()
-    profile = make_profile(scenario.uncertainty_profile, scenario.plant)
+    profile = scenario.profile()
     n = scenario.step_count if steps is None else steps
     s = scenario.initial_state
     kind, params = step
-    pos, vel, ref, bnd, eff, alphas, rows = loop_kernel(
-        kind, params, profile.code, profile.base_vector, scenario.trajectory.vector,
-        bound_vector(law.bound), scenario.dt_ns, n, s.q1, s.q2, s.dq1, s.dq2,
-        *law.gains.initial_adaptive_gain, keep_outputs,
+    pos, vel, mpos, mvel, ref, bnd, eff, applied, alphas, rows = loop_kernel(
+        kind, params, profile.code, profile.base_vector, profile.coefficients,
+        *effect_arguments(scenario.effects, scenario.dt_ns, n + 1),
+        scenario.trajectory.vector, bound_vector(law.bound), scenario.dt_ns, n,
+        s.q1, s.q2, s.dq1, s.dq2, *law.gains.initial_adaptive_gain, keep_outputs,
     )  # fmt: skip
     stamps = np.arange(n + 1, dtype=np.int64) * scenario.dt_ns
     outputs = _outputs_of_rows(rows) if keep_outputs else []
-    return ClosedLoopResult(stamps, pos, vel, ref, bnd, eff, alphas, outputs)
+    return ClosedLoopResult(stamps, pos, vel, ref, bnd, eff, alphas, outputs, mpos, mvel, applied)
+
+
+def effect_arguments(effects: PlantEffects, dt_ns: int, states: int) -> tuple:
+    """`loop_kernel`'s plant-effect arguments, from `friction` to `noise`, in its order.
+
+    (friction F5, actuator A4, effort limit V2, disturbance torque V2, disturbance start
+    and duration [ns], sensor S6, measurement delay [steps], noise (states × 4 or 0 × 4)).
+    """
+    d = effects.disturbance
+    return (
+        tuple(float(v) for v in effects.friction),
+        actuator_vector(effects, dt_ns / NANOSECONDS_PER_SECOND),
+        (float(effects.effort_limit[0]), float(effects.effort_limit[1])),
+        (float(d.torque[0]), float(d.torque[1])),
+        int(d.start_ns),
+        int(d.duration_ns),
+        effects.sensor_vector,
+        int(effects.measurement_delay_steps),
+        noise_matrix(effects, states),
+    )
 
 
 def run_stepwise(
@@ -147,22 +217,19 @@ def run_stepwise(
     nodes drive; parameters and result as for `run_closed_loop`.
     """
     scenario.validate()
-    plant = CranePlant(
-        make_profile(scenario.uncertainty_profile, scenario.plant),
-        scenario.dt_ns,
-        scenario.initial_state,
-    )
+    plant = CranePlant(scenario.profile(), scenario.dt_ns, scenario.initial_state)
+    core = PlantCore(plant, scenario.effects)
     controller = AdaptiveController(law)
     trajectory = scenario.trajectory
     bound = law.bound
     n = scenario.step_count if steps is None else steps
 
     stamps = np.arange(n + 1, dtype=np.int64) * scenario.dt_ns
-    pos = np.empty((n + 1, 2))
-    vel = np.empty((n + 1, 2))
+    pos, vel = np.empty((n + 1, 2)), np.empty((n + 1, 2))
+    mpos, mvel = np.empty((n + 1, 2)), np.empty((n + 1, 2))
     ref = np.empty((n + 1, 2))
     bnd = np.empty((n + 1, 2))
-    eff = np.empty((n, 2))
+    eff, applied = np.empty((n, 2)), np.empty((n, 2))
     alphas = np.empty((n, 3))
     outputs: List[ControlOutput] = []
 
@@ -171,19 +238,21 @@ def run_stepwise(
         t = stamp_seconds(stamp)
         sample = trajectory.sample(t)
         state = plant.state
+        q1, q2, v1, v2 = core.measured()
         pos[k] = (state.q1, state.q2)
         vel[k] = (state.dq1, state.dq2)
+        mpos[k], mvel[k] = (q1, q2), (v1, v2)
         ref[k] = sample.position
         bnd[k] = bound.evaluate(t)[0]
         if k == n:
             break
-        out = controller.update(stamp, (state.q1, state.q2), (state.dq1, state.dq2), sample)
+        out = controller.update(stamp, (q1, q2), (v1, v2), sample)
         if keep_outputs:
             outputs.append(out)
         eff[k] = out.effort
         alphas[k] = controller.alpha
-        plant.step(*out.effort)
-    return ClosedLoopResult(stamps, pos, vel, ref, bnd, eff, alphas, outputs)
+        applied[k] = core.step(out.effort).effort
+    return ClosedLoopResult(stamps, pos, vel, ref, bnd, eff, alphas, outputs, mpos, mvel, applied)
 
 
 # A ControlOutput as a row of `loop_kernel`'s output matrix: the Transformed fields
@@ -238,33 +307,58 @@ def _store_output(rows, k, tr, u, rate, eps, z, eta, tau1, tau2, tau3):
     row[26], row[27] = tau3
 
 
-@kernel(I8, ARRAY, I8, P6, vector(4), B6, I8, I8, *floats(7), B1)
+@kernel(
+    I8, ARRAY, I8, P6, U13, F5, A4, V2, V2, I8, I8, S6, I8, ARRAY2,
+    vector(4), B6, I8, I8, *floats(7), B1,
+)  # fmt: skip
 def loop_kernel(
-    kind, params, profile_code, base, trajectory, bound, dt_ns, n,
-    q1, q2, v1, v2, al0, al1, al2, keep,
+    kind, params, profile_code, base, coefficients,
+    friction, actuator, limit, torque, dist_start_ns, dist_duration_ns, sensor, delay, noise,
+    trajectory, bound, dt_ns, n, q1, q2, v1, v2, al0, al1, al2, keep,
 ):  # fmt: skip
     """The whole run in compiled code, step by step as `run_stepwise` does it.
 
-    The reference (`cycloid_kernel`), the law (`law_step`), the Euler step of α̃
-    (`alpha_step_kernel`) and the plant's RK4 step (`rk4_profile_kernel`) are the kernels
-    the nodes call; the times are the same integer-nanosecond quotients.
+    Signature, in order: law kind (int64) and parameters (float64 array); the profile's
+    code, base P6 and coefficients U13 (`UncertaintyProfile`); the plant's effects as
+    `effect_arguments` gives them (friction F5, actuator A4 (β1, β2, R1·dt, R2·dt), effort
+    limit V2, disturbance torque V2, its start and duration [ns] int64, sensor S6
+    (σq1, σq2, σv1, σv2, r1, r2), delay [steps] int64, noise (n+1)×4 or 0×4); the
+    trajectory's vector, the bound's B6, dt_ns and n (int64); q(0), q̇(0), α̃(0); keep.
+
+    Returns (true q, true q̇, measured q, measured q̇, P, ϑ: (n+1)×2; u commanded,
+    a applied: n×2; α̃: n×3; output rows).
+
+    The reference (`cycloid_kernel`), the measurement (`measure_row_kernel`), the law
+    (`law_step`), the Euler step of α̃ (`alpha_step_kernel`), the actuator
+    (`actuator_kernel`), the disturbance (`disturbance_kernel`) and the plant's RK4 step
+    with friction (`rk4_profile_kernel`) are the kernels the nodes call; the times are the
+    same integer-nanosecond quotients.
     """
     pos = np.empty((n + 1, 2))
     vel = np.empty((n + 1, 2))
+    mpos = np.empty((n + 1, 2))
+    mvel = np.empty((n + 1, 2))
     ref = np.empty((n + 1, 2))
     bnd = np.empty((n + 1, 2))
     eff = np.empty((n, 2))
+    applied = np.empty((n, 2))
     alphas = np.empty((n, 3))
     rows = np.empty((n if keep else 0, OUTPUT_WIDTH))
     start, target, duration, rho = trajectory
     dt = dt_ns / NANOSECONDS_PER_SECOND
     r0, r1, r2 = 0.0, 0.0, 0.0
+    a1, a2 = 0.0, 0.0
     for k in range(n + 1):
         stamp = k * dt_ns
         t = stamp / NANOSECONDS_PER_SECOND
         p1, p2, dp1, dp2, ddp1, ddp2 = cycloid_kernel(start, target, duration, rho, t)
         th = bound_kernel(bound, t)
         pos[k, 0], pos[k, 1], vel[k, 0], vel[k, 1] = q1, q2, v1, v2
+        j = delayed_index(k, delay)
+        m1, m2, mv1, mv2 = measure_row_kernel(
+            noise, k, sensor, pos[j, 0], pos[j, 1], vel[j, 0], vel[j, 1]
+        )
+        mpos[k, 0], mpos[k, 1], mvel[k, 0], mvel[k, 1] = m1, m2, mv1, mv2
         ref[k, 0], ref[k, 1], bnd[k, 0], bnd[k, 1] = p1, p2, th[0], th[1]
         if k == n:
             break
@@ -272,12 +366,18 @@ def loop_kernel(
             gap = (stamp - (k - 1) * dt_ns) / NANOSECONDS_PER_SECOND
             (al0, al1, al2), _ = alpha_step_kernel(al0, al1, al2, r0, r1, r2, gap)
         tr, u, rate, eps, z, eta, tau1, tau2, tau3 = law_step(
-            kind, params, t, q1, q2, v1, v2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2
+            kind, params, t, m1, m2, mv1, mv2, p1, p2, dp1, dp2, ddp1, ddp2, al0, al1, al2
         )
         r0, r1, r2 = rate
         eff[k, 0], eff[k, 1] = u
         alphas[k, 0], alphas[k, 1], alphas[k, 2] = al0, al1, al2
         if keep:
             _store_output(rows, k, tr, u, rate, eps, z, eta, tau1, tau2, tau3)
-        q1, q2, v1, v2 = rk4_profile_kernel(profile_code, base, t, dt, q1, q2, v1, v2, u[0], u[1])
-    return pos, vel, ref, bnd, eff, alphas, rows
+        a1, a2, _, _ = actuator_kernel(actuator, limit, a1, a2, u[0], u[1], k == 0)
+        applied[k, 0], applied[k, 1] = a1, a2
+        w1, w2, acts = disturbance_kernel(torque, dist_start_ns, dist_duration_ns, stamp, dt_ns)
+        t1, t2 = (a1 + w1, a2 + w2) if acts else (a1, a2)
+        q1, q2, v1, v2 = rk4_profile_kernel(
+            profile_code, base, coefficients, friction, t, dt, q1, q2, v1, v2, t1, t2
+        )
+    return pos, vel, mpos, mvel, ref, bnd, eff, applied, alphas, rows

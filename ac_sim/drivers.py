@@ -5,15 +5,16 @@ No ROS import.  Times are steady-clock nanoseconds passed in by the caller.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence, Tuple
 
 from ac_common.crane_model import CranePlant
+from ac_common.plant_effects import PlantCore
 from ac_common.types import Vector2
 from ac_sim.parameters import PlantOptions
-from ac_sim.plant_guard import add, saturate
 
 REPORT_PERIOD_NS = 1_000_000_000  # /diagnostics period (wall in realtime, simulated in lockstep)
 MAX_CATCH_UP = 50  # realtime: steps run at once after a late tick; more lag is dropped (overrun)
@@ -37,19 +38,30 @@ class StepOutcome:
 
 
 class PlantStepper:
-    """Clip, add the disturbance, integrate one RK4 step; never leaves a non-finite state.
+    """The core's step and measurement (`PlantCore`); never leaves a non-finite state.
+
+    The step is the actuator, the effort limit, the disturbance and RK4 with friction.
 
     Parameters
     ----------
     plant
         The integrated plant (its state and step index advance here).
     options
-        Effort limits and disturbance.
+        The plant's effects (`options.effects`).
     """
 
     def __init__(self, plant: CranePlant, options: PlantOptions):
         self.plant = plant
         self.options = options
+        # The options' limit and disturbance are the ones the node reports on.
+        effects = dataclasses.replace(
+            options.effects, effort_limit=options.effort_limit, disturbance=options.disturbance
+        )
+        self.core = PlantCore(plant, effects)
+
+    def measured(self) -> Tuple[float, float, float, float]:
+        """What /joint_states says of the current state (the same reading for a re-send)."""
+        return self.core.measured()
 
     def advance(self, command: Vector2) -> StepOutcome:
         """Apply `command` over one step.
@@ -60,23 +72,20 @@ class PlantStepper:
             On divergence the plant is put back to the state before the step.
         """
         plant = self.plant
-        u, hit = saturate(command, self.options.effort_limit)
-        w = self.options.disturbance.over_step(plant.stamp_ns, plant.dt_ns)
-        previous = plant.state
+        diverged = None
         try:
-            plant.step(*add(u, w))
+            applied = self.core.step(command)
             s = plant.state
             finite = all(math.isfinite(v) for v in (s.q1, s.q2, s.dq1, s.dq2))
         except (ValueError, ArithmeticError):  # sin/cos of inf, overflow inside a stage
-            finite = False
-        diverged = None
+            applied, finite = self.core.actuate(command)[0], False
         if not finite:
-            plant.state, plant.step_index = previous, plant.step_index - 1
+            self.core.restore()
             diverged = (
                 f'the integration diverged at t = {plant.stamp_ns / 1e9:.3f} s '
-                f'under u = {u!r} N·m; the run is stopped'
+                f'under u = {applied.effort!r} N·m; the run is stopped'
             )
-        return StepOutcome(u, hit[0] or hit[1], w is not None, diverged)
+        return StepOutcome(applied.effort, applied.saturated, applied.disturbed, diverged)
 
 
 class LockstepReports:

@@ -8,24 +8,34 @@ from dataclasses import dataclass
 from typing import Any, List, Mapping, Tuple, Union
 
 from ac_common.crane_model import (
+    SEC52_AMPLITUDE,
+    SEC52_BOOM_MASS_SCALE,
+    SEC52_FREQUENCY,
+    SEC52_PHASE,
     UNCERTAINTY_PROFILES,
     CraneParameters,
     CranePlant,
     CraneState,
+    UncertaintyProfile,
+    check_container_mass,
     make_profile,
     mass_matrix,
+    profile_coefficients,
 )
 from ac_common.crane_specs import crane_parameter_specs, crane_parameters
 from ac_common.parameter_spec import ParameterSpec, ParameterValueError, typed
+from ac_common.plant_effects import Disturbance, PlantEffects
 from ac_common.realtime_setup import realtime_parameter_specs, realtime_settings
+from ac_common.stamps import step_count
 from ac_common.timeline import REFERENCE_LEAD_MAX_STEPS
-from ac_sim.plant_guard import Disturbance
 
 MODES = ('lockstep', 'realtime')
 # 100 Hz of sim time at the default dt: sim-time timers and recorder log times stay within
 # 10 ms, and the trajectory's default lead (20 steps) covers two periods.
 DEFAULT_CLOCK_PERIOD_STEPS = 10
 MAX_TORQUE = 1e9  # N·m; far above any crane, keeps typos from passing as numbers
+MAX_MASS = 1e6  # kg
+MAX_DELAY_STEPS = 100_000
 
 SIM_SPECS: List[ParameterSpec] = [
     ParameterSpec(
@@ -57,6 +67,35 @@ SIM_SPECS: List[ParameterSpec] = [
         'paper_sec52',
         'how the true parameters deviate from the nominal ones over time',
         choices=tuple(sorted(UNCERTAINTY_PROFILES)),
+    ),
+    ParameterSpec(
+        'uncertainty_amplitude',
+        SEC52_AMPLITUDE,
+        'sinusoidal profile: (a_m, a_L, a_l) of m = mᴺ(1 + a_m sin(ω_m t + φ_m)), L and l '
+        'alike [1]; the default is Sec. 5.2\'s',
+        -0.99,
+        0.99,
+    ),
+    ParameterSpec(
+        'uncertainty_frequency',
+        SEC52_FREQUENCY,
+        'sinusoidal profile: (ω_m, ω_L, ω_l) [rad/s]',
+        -1e4,
+        1e4,
+    ),
+    ParameterSpec(
+        'uncertainty_phase',
+        SEC52_PHASE,
+        'sinusoidal profile: (φ_m, φ_L, φ_l) [rad]',
+        -100.0,
+        100.0,
+    ),
+    ParameterSpec(
+        'boom_mass_scale',
+        SEC52_BOOM_MASS_SCALE,
+        'sinusoidal profile: (s1, s2), true boom masses m1 = s1·m1ᴺ, m2 = s2·m2ᴺ [1]',
+        1e-3,
+        1e3,
     ),
     ParameterSpec(
         'mode',
@@ -117,6 +156,83 @@ SIM_SPECS: List[ParameterSpec] = [
         1e6,
     ),
     ParameterSpec(
+        'viscous_friction',
+        (0.0, 0.0),
+        'friction: (b1, b2) of τ_f,i = −b_i q̇_i − c_i tanh(q̇_i / v_s), added to the torque in '
+        'each RK4 stage with that stage\'s velocity, not clipped [N·m·s/rad]',
+        0.0,
+        MAX_TORQUE,
+    ),
+    ParameterSpec(
+        'coulomb_friction',
+        (0.0, 0.0),
+        'friction: (c1, c2), the Coulomb level of τ_f [N·m]',
+        0.0,
+        MAX_TORQUE,
+    ),
+    ParameterSpec(
+        'friction_velocity_scale',
+        0.01,
+        'friction: v_s, the velocity over which the Coulomb term changes sign [rad/s]',
+        1e-9,
+        1e3,
+    ),
+    ParameterSpec(
+        'payload_mass',
+        0.0,
+        'payload: Δm added to the container mass at every RK4 stage whose time is ≥ '
+        'payload_time [kg]; negative for a drop; m(t) + Δm must stay > 0',
+        -MAX_MASS,
+        MAX_MASS,
+    ),
+    ParameterSpec('payload_time', 0.0, 'payload: t_p, when it lands [s]', 0.0, 1e6),
+    ParameterSpec(
+        'measurement_delay_steps',
+        0,
+        'delay: /joint_states stamped t_k carries the true state of t_(k−d) (t_0\'s for '
+        'k < d), d steps unknown to the controller; JointState.effort is not delayed',
+        0,
+        MAX_DELAY_STEPS,
+    ),
+    ParameterSpec(
+        'position_noise_std',
+        (0.0, 0.0),
+        'sensor noise: σ of the published positions [rad]; draws from '
+        'numpy default_rng(noise_seed), one standard_normal(4) per state',
+        0.0,
+        10.0,
+    ),
+    ParameterSpec(
+        'velocity_noise_std',
+        (0.0, 0.0),
+        'sensor noise: σ of the published velocities [rad/s]',
+        0.0,
+        100.0,
+    ),
+    ParameterSpec('noise_seed', 0, 'sensor noise: the generator\'s seed', 0, 2**31 - 1),
+    ParameterSpec(
+        'encoder_resolution',
+        (0.0, 0.0),
+        'encoder: published position r·floor(q/r + 0.5), after the noise [rad]; 0: off',
+        0.0,
+        1.0,
+    ),
+    ParameterSpec(
+        'actuator_time_constant',
+        (0.0, 0.0),
+        'actuator: T of the first-order lag a_k = a_(k−1) + β(u_k − a_(k−1)), '
+        'β = 1 − exp(−dt/T) [s]; 0: ideal',
+        0.0,
+        100.0,
+    ),
+    ParameterSpec(
+        'effort_rate_limit',
+        (0.0, 0.0),
+        'actuator: R, |a_k − a_(k−1)| ≤ R·dt [N·m/s]; 0: none',
+        0.0,
+        1e12,
+    ),
+    ParameterSpec(
         'wait_for_observers',
         0,
         'hold the start until this many subscribers outside the loop (a recorder, say) are '
@@ -146,6 +262,10 @@ class SimParameters:
     initial_position_deg: Tuple[float, float]
     initial_velocity_deg_per_s: Tuple[float, float]
     uncertainty_profile: str
+    uncertainty_amplitude: Tuple[float, float, float]
+    uncertainty_frequency: Tuple[float, float, float]
+    uncertainty_phase: Tuple[float, float, float]
+    boom_mass_scale: Tuple[float, float]
     mode: str
     command_timeout: float
     clock_period_steps: int
@@ -154,6 +274,18 @@ class SimParameters:
     disturbance_torque: Tuple[float, float]
     disturbance_start: float
     disturbance_duration: float
+    viscous_friction: Tuple[float, float]
+    coulomb_friction: Tuple[float, float]
+    friction_velocity_scale: float
+    payload_mass: float
+    payload_time: float
+    measurement_delay_steps: int
+    position_noise_std: Tuple[float, float]
+    velocity_noise_std: Tuple[float, float]
+    noise_seed: int
+    encoder_resolution: Tuple[float, float]
+    actuator_time_constant: Tuple[float, float]
+    effort_rate_limit: Tuple[float, float]
     wait_for_observers: int
     observer_wait_timeout: float
     container_mass: float
@@ -184,13 +316,68 @@ def build_plant(values: Values) -> CranePlant:
     state = CraneState(
         math.radians(q0[0]), math.radians(q0[1]), math.radians(v0[0]), math.radians(v0[1])
     )
+    return CranePlant(build_profile(p), dt_ns, state)
+
+
+def build_profile(values: Values) -> UncertaintyProfile:
+    """The true parameters over time the parameters describe (profile, sinusoid, payload)."""
+    p = sim_parameters(values)
     nominal = crane_parameters(dataclasses.asdict(p))
-    return CranePlant(make_profile(p.uncertainty_profile, nominal), dt_ns, state)
+    coefficients = profile_coefficients(
+        p.uncertainty_amplitude,
+        p.uncertainty_frequency,
+        p.uncertainty_phase,
+        p.boom_mass_scale,
+        p.payload_mass,
+        p.payload_time,
+    )
+    return make_profile(p.uncertainty_profile, nominal, coefficients)
+
+
+def build_effects(values: Values) -> PlantEffects:
+    """The effects of a real crane the parameters describe (`ac_common.plant_effects`)."""
+    p = sim_parameters(values)
+    b, c = p.viscous_friction, p.coulomb_friction
+    return PlantEffects(
+        friction=(b[0], b[1], c[0], c[1], p.friction_velocity_scale),
+        effort_limit=_pair(p.effort_limit),
+        disturbance=_disturbance(p),
+        actuator_time_constant=_pair(p.actuator_time_constant),
+        effort_rate_limit=_pair(p.effort_rate_limit),
+        measurement_delay_steps=p.measurement_delay_steps,
+        position_noise_std=_pair(p.position_noise_std),
+        velocity_noise_std=_pair(p.velocity_noise_std),
+        noise_seed=p.noise_seed,
+        encoder_resolution=_pair(p.encoder_resolution),
+    )
+
+
+def _disturbance(p: SimParameters) -> Disturbance:
+    start_ns = int(round(p.disturbance_start * 1e9))
+    duration_ns = int(round(p.disturbance_duration * 1e9))
+    if p.disturbance_duration > 0.0 and duration_ns < 1:
+        raise ParameterValueError(
+            f"parameter 'disturbance_duration' = {p.disturbance_duration!r} s is below 1 ns; "
+            f"use 0 to disable the disturbance"
+        )
+    return Disturbance(_pair(p.disturbance_torque), start_ns, duration_ns)
+
+
+def check_payload(values: Values) -> None:
+    """ParameterValueError naming `payload_mass` when m(t) + Δm ≤ 0 during the run."""
+    p = sim_parameters(values)
+    if p.payload_mass >= 0.0:
+        return
+    dt_ns = int(round(p.dt * 1e9))
+    try:
+        check_container_mass(build_profile(p), dt_ns, step_count(p.duration, dt_ns))
+    except ValueError as exc:
+        raise ParameterValueError(str(exc)) from None
 
 
 @dataclass(frozen=True)
 class PlantOptions:
-    """How the node runs the plant: mode, watchdog, limits, disturbance (see `plant_guard`)."""
+    """How the node runs the plant: mode, watchdog, and the plant's effects (limit, w, ...)."""
 
     mode: str
     command_timeout_ns: int
@@ -198,6 +385,7 @@ class PlantOptions:
     effort_limit: Tuple[float, float]
     disturbance: Disturbance
     nominal: CraneParameters
+    effects: PlantEffects = PlantEffects()  # what the core applies (the limit, w, ... too)
 
 
 def _pair(values: Tuple[float, float]) -> Tuple[float, float]:
@@ -226,18 +414,13 @@ def build_options(values: Values) -> PlantOptions:
                 f"(here M_ii ≥ {m:.6g} kg·m², so d ≤ {m / dt:.6g}): a stiffer brake is not "
                 f"integrated stably"
             )
-    start_ns = int(round(p.disturbance_start * 1e9))
-    duration_ns = int(round(p.disturbance_duration * 1e9))
-    if p.disturbance_duration > 0.0 and duration_ns < 1:
-        raise ParameterValueError(
-            f"parameter 'disturbance_duration' = {p.disturbance_duration!r} s is below 1 ns; "
-            f"use 0 to disable the disturbance"
-        )
+    check_payload(p)
     return PlantOptions(
         mode=p.mode,
         command_timeout_ns=int(round(timeout * 1e9)),
         safe_damping=_pair(p.safe_damping),
         effort_limit=_pair(p.effort_limit),
-        disturbance=Disturbance(_pair(p.disturbance_torque), start_ns, duration_ns),
+        disturbance=_disturbance(p),
         nominal=nominal,
+        effects=build_effects(p),
     )

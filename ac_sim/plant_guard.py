@@ -1,4 +1,7 @@
-"""What the plant does besides integrating: safe effort, saturation, disturbance, command rules.
+"""What the plant does besides integrating: safe effort and command rules.
+
+Saturation and the disturbance are effects of the ROS-free core (`ac_common.plant_effects`),
+re-exported here.
 
 No ROS import.  The derivation of the safe effort's default damping, the disturbance's
 per-step average and the stamp rules are in docs/design.md.
@@ -7,11 +10,11 @@ per-step average and the stamp rules are in docs/design.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Iterable, List, Optional, Sequence, Tuple
 
 from ac_common.crane_model import CraneParameters, gravity_vector
 from ac_common.interface import JointNameError, joint_indices, pick
+from ac_common.plant_effects import Disturbance, add, saturate  # noqa: F401  (core, re-exported)
 from ac_common.timeline import UNKNOWN_NODE_NAME  # noqa: F401  (re-exported for ac_sim.sim_node)
 from ac_common.types import Vector2
 
@@ -44,65 +47,6 @@ def safe_effort(nominal: CraneParameters, q: Vector2, dq: Vector2, damping: Vect
     """U = Gᴺ(q) − D q̇: hold against the nominal gravity, brake the joints (module docstring)."""
     g1, g2 = gravity_vector(nominal, q[0], q[1])
     return (g1 - damping[0] * dq[0], g2 - damping[1] * dq[1])
-
-
-def saturate(u: Vector2, limit: Vector2) -> Tuple[Vector2, Tuple[bool, bool]]:
-    """U clipped to ±limit per joint, and which joints were clipped.
-
-    An effort inside the limits is returned as the same float, so a run that never
-    saturates is bit-identical to one without limits.
-    """
-    out = []
-    hit = []
-    for value, lim in zip(u, limit):
-        if value > lim:
-            out.append(lim)
-            hit.append(True)
-        elif value < -lim:
-            out.append(-lim)
-            hit.append(True)
-        else:
-            out.append(value)
-            hit.append(False)
-    return (out[0], out[1]), (hit[0], hit[1])
-
-
-@dataclass(frozen=True)
-class Disturbance:
-    """A torque step (or, when shorter than a step, an impulse) on [start, start + duration)."""
-
-    torque: Vector2 = (0.0, 0.0)  # N·m per joint
-    start_ns: int = 0
-    duration_ns: int = 0
-
-    @property
-    def enabled(self) -> bool:
-        return self.duration_ns > 0 and (self.torque[0] != 0.0 or self.torque[1] != 0.0)
-
-    def over_step(self, stamp_ns: int, dt_ns: int) -> Optional[Vector2]:
-        """The torque held over [stamp, stamp + dt): its average there; None when it is zero."""
-        if not self.enabled:
-            return None
-        overlap = min(stamp_ns + dt_ns, self.start_ns + self.duration_ns) - max(
-            stamp_ns, self.start_ns
-        )
-        if overlap <= 0:
-            return None
-        if overlap == dt_ns:
-            return self.torque
-        share = overlap / dt_ns
-        return (self.torque[0] * share, self.torque[1] * share)
-
-    def first_step(self, dt_ns: int) -> int:
-        """Index k of the first step [t_k, t_k + dt) the disturbance acts on."""
-        return self.start_ns // dt_ns
-
-
-def add(u: Vector2, w: Optional[Vector2]) -> Vector2:
-    """U + w; u itself when there is no disturbance (keeps undisturbed runs bit-identical)."""
-    if w is None:
-        return u
-    return (u[0] + w[0], u[1] + w[1])
 
 
 def lockstep_stamp_rule(stamp_ns: int, pending_ns: int) -> Optional[Tuple[str, str]]:

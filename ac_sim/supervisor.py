@@ -663,14 +663,16 @@ class PlantSupervisor:
             self._report(now_ns)
 
     def _publish(self, now_ns: int) -> None:
-        s = self.plant.state
-        self.published.add(self.stamp_ns, (s.q1, s.q2, s.dq1, s.dq2), now_ns)
+        # What the sensors read (delayed, noisy, quantised; the true state by default):
+        # the controller answers it, so it is what an answered state is checked against.
+        q1, q2, v1, v2 = self.stepper.measured()
+        self.published.add(self.stamp_ns, (q1, q2, v1, v2), now_ns)
         self.kept.refused = {}
         self._out.outputs.append(
             StateSample(
                 self.stamp_ns,
-                (s.q1, s.q2),
-                (s.dq1, s.dq2),
+                (q1, q2),
+                (v1, v2),
                 self._last_effort,
                 tuple(self.plant.ground_truth()),
             )

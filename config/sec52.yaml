@@ -8,6 +8,24 @@ ac_sim:
     initial_velocity_deg_per_s: [0.01, 0.01]
     uncertainty_profile: paper_sec52
     clock_period_steps: 10    # /clock every 10 steps; 1: every step
+    # The effects of a real crane, all off by default (docs/details.md, "Plant effects"):
+    # uncertainty_profile: sinusoidal   # with the four below; their defaults are Sec. 5.2's
+    # uncertainty_amplitude: [0.02, 0.02, 0.01]
+    # uncertainty_frequency: [1.0, 1.0, 1.0]        # rad/s
+    # uncertainty_phase: [0.0, 0.7853981633974483, 1.0471975511965976]  # rad
+    # boom_mass_scale: [1.02, 1.01]
+    # viscous_friction: [0.0, 0.0]       # N·m·s/rad
+    # coulomb_friction: [0.0, 0.0]       # N·m
+    # friction_velocity_scale: 0.01      # rad/s
+    # payload_mass: 0.0                  # kg, lands at payload_time
+    # payload_time: 0.0                  # s
+    # measurement_delay_steps: 0
+    # position_noise_std: [0.0, 0.0]     # rad
+    # velocity_noise_std: [0.0, 0.0]     # rad/s
+    # noise_seed: 0
+    # encoder_resolution: [0.0, 0.0]     # rad
+    # actuator_time_constant: [0.0, 0.0] # s
+    # effort_rate_limit: [0.0, 0.0]      # N·m/s
 ac_trajectory:
   ros__parameters:
     main_boom_start_deg: 5.0

@@ -18,6 +18,7 @@ CORE = [
     'ac_common/parameter_spec.py',
     'ac_common/params_file.py',
     'ac_common/paths.py',
+    'ac_common/plant_effects.py',
     'ac_common/realtime_setup.py',
     'ac_common/ros_arguments.py',
     'ac_common/stamps.py',

@@ -22,14 +22,17 @@ from ac_common.interface import (
     CONTROLLER_STATE_TOPIC,
     EFFORT_COMMAND_TOPIC,
     JOINT_STATES_TOPIC,
+    PLANT_TRUTH_TOPIC,
     REFERENCE_TOPIC,
 )
+from ac_common.parameter_spec import resolve
 from ac_common.ros import LOOP_QOS
 from ac_common.stamps import stamp_to_ns
 from ac_controller.adcbc import AdcbcLaw
 from ac_controller.controller_node import ControllerNode
 from ac_controller.state_fields import STATE_KEYS, state_values
 from ac_loop.closed_loop import Scenario, run_closed_loop
+from ac_sim.parameters import SIM_SPECS, build_effects, build_profile
 from ac_sim.sim_node import CraneSimNode
 from ac_trajectory.trajectory_node import TrajectoryNode
 
@@ -155,3 +158,92 @@ def test_sim_waits_for_a_controller(ros_context, executor, spin):
     executor.add_node(controller)
     assert spin(executor, lambda: sim.finished, timeout_sec=15.0)
     assert sim.step_index == 50
+
+
+# Every plant effect on at once, at levels that change the run (the limit clips, the
+# actuator lags, the payload lands mid-run), and the controller sees delayed, noisy,
+# quantised states: the graph is still the offline loop given the same effects.
+EFFECTS = {
+    'viscous_friction': [2e4, 800.0],
+    'coulomb_friction': [3e3, 150.0],
+    'friction_velocity_scale': 0.02,
+    'payload_mass': 120.0,
+    'payload_time': 0.25,
+    'measurement_delay_steps': 3,
+    'position_noise_std': [2e-4, 1e-4],
+    'velocity_noise_std': [1e-3, 0.0],
+    'noise_seed': 11,
+    'encoder_resolution': [1e-4, 5e-5],
+    'actuator_time_constant': [0.02, 0.0],
+    'effort_rate_limit': [0.0, 2e6],
+    'effort_limit': [1.6e5, 1e5],
+    'disturbance_torque': [2e4, -500.0],
+    'disturbance_start': 0.1,
+    'disturbance_duration': 0.1005,
+}
+
+
+def test_graph_equals_offline_simulator_with_every_effect_on(ros_context, executor, spin):
+    """Friction, payload, delay, noise, encoder, actuator, limit, disturbance: bit for bit."""
+    duration = 0.5
+    overrides = dict(EFFECTS, duration=duration)
+    values = resolve(SIM_SPECS, overrides)
+    observer = Observer(ros_context)
+    truth = []
+    observer.node.create_subscription(
+        DiagnosticArray,
+        PLANT_TRUTH_TOPIC,
+        lambda m: truth.append(
+            (stamp_to_ns(m.header.stamp), {kv.key: float(kv.value) for kv in m.status[0].values})
+        ),
+        LOOP_QOS,
+    )
+    applied = {}  # by stamp: a state sent again carries the same bytes
+    observer.node.create_subscription(
+        JointState,
+        JOINT_STATES_TOPIC,
+        lambda m: applied.setdefault(stamp_to_ns(m.header.stamp), list(m.effort)),
+        LOOP_QOS,
+    )
+    sim = CraneSimNode(
+        context=ros_context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+    )
+    trajectory = TrajectoryNode(context=ros_context)
+    controller = ControllerNode(context=ros_context)
+    for node in (observer.node, sim, trajectory, controller):
+        executor.add_node(node)
+    steps = int(round(duration * 1000))
+    assert spin(executor, lambda: sim.finished, timeout_sec=60.0)
+    assert spin(
+        executor,
+        lambda: (
+            len(observer.states) == steps + 1
+            and len(observer.commands) == steps + 1
+            and len(truth) == steps + 1
+        ),
+        timeout_sec=10.0,
+    )
+    scenario = Scenario(
+        duration=duration,
+        effects=build_effects(values),
+        coefficients=build_profile(values).coefficients,
+    )
+    offline = run_closed_loop(scenario, AdcbcLaw())
+    assert sim.rejected_commands == 0
+    # The effects really acted: the limit clipped, the reading is not the crane's state.
+    assert np.any(offline.applied_effort != offline.effort)
+    assert not np.array_equal(offline.measured_position, offline.position)
+
+    measured = np.array([p for _, p in observer.states])
+    assert np.array_equal(measured, offline.measured_position)
+    effort = np.array([u for _, u in observer.commands[:-1]])
+    assert np.array_equal(effort, offline.effort)
+    # JointState.effort is the torque held over the step that led to the state.
+    held = [applied[s] for s in sorted(applied)][1:]
+    assert np.array_equal(np.array(held), offline.applied_effort)
+    # /ac/plant_truth carries the true state.
+    true_q = np.array([[v['q1'], v['q2']] for _, v in truth])
+    true_dq = np.array([[v['dq1'], v['dq2']] for _, v in truth])
+    assert np.array_equal(true_q, offline.position)
+    assert np.array_equal(true_dq, offline.velocity)

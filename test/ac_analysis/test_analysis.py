@@ -204,8 +204,11 @@ def test_cli_writes_json_table_and_png(nominal_bag, stiff_bag, nominal_run, tmp_
         'skipped_topics',
         'regression',
         'assumption_w',
+        'measured_error_source',
+        'measured_joints',
     }
     assert nominal['assumption_w'] is None  # these bags carry no /ac/plant_truth
+    assert nominal['measured_joints'] is None  # so the error judged is the measured one
     assert set(nominal['joints'][0]) == {
         'joint',
         'max_bound_ratio',

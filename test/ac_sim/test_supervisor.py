@@ -274,7 +274,9 @@ def test_generated_sequences_keep_the_invariants(events):
         published.update(new)
         for s in out:
             assert all(math.isfinite(v) for v in s.position + s.velocity + s.effort)
-        if before_state in BLOCKED and sup.state in BLOCKED:
+        # A resumed step may be the last one: the run then ends FINISHED, a blocked state.
+        finished_now = sup.state is PlantState.FINISHED and before_state is not sup.state
+        if before_state in BLOCKED and sup.state in BLOCKED and not finished_now:
             assert not new, f'a step in {before_state} → {sup.state}'
         if before_state is PlantState.FINISHED:
             assert sup.state is PlantState.FINISHED
