@@ -34,6 +34,7 @@ from rclpy.utilities import remove_ros_args
 from ac_common.interface import DIAGNOSTICS_TOPIC, STACK_TOPICS
 from ac_common.params_file import command_line_problem, rcl_message
 from ac_common.ros import DIAGNOSTICS_QOS
+from ac_common.stop_flag import exit_now
 from ac_common.stop_signals import STOP
 
 from .bag_dir import BagDirError, default_bag_name, prepare_bag_dir
@@ -360,4 +361,4 @@ def main(args=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    exit_now(main())

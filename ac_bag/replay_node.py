@@ -57,6 +57,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ac_common.interface import CLOCK_TOPIC
 from ac_common.params_file import command_line_problem, rcl_message
+from ac_common.stop_flag import exit_now
 from ac_common.stop_signals import STOP, wait_for_acks
 
 from .bagmeta import OfferedQos, qos_from_text
@@ -378,4 +379,4 @@ def main(args=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    exit_now(main())

@@ -6,10 +6,12 @@ that a signal while they load only sets the flag (`ac_common.stop_signals` says 
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, NoReturn, Optional
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -75,3 +77,19 @@ STOP = StopFlag()
 def stop_requested() -> bool:
     """True once SIGINT or SIGTERM reached this process (after `STOP.install()`)."""
     return STOP.requested
+
+
+def exit_now(code: int) -> NoReturn:
+    """End a node's program with `code` once its main() returned, skipping finalization.
+
+    main() has shut the context down and closed its files.  Python's finalization would
+    then run a full garbage collection over numba's and rclpy's objects and the
+    middleware's static destructors: about a second, and many on a loaded machine, which
+    a launcher stopping the nodes in turn would have to wait for.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass  # a closed or broken stream: nothing more can reach it
+    os._exit(code)

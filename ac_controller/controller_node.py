@@ -59,6 +59,7 @@ from ac_common.ros import (
     with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp
+from ac_common.stop_flag import exit_now
 from ac_common.timeline import second_plant
 from ac_controller.adcbc import AdaptiveController
 from ac_controller.answering import (
@@ -334,4 +335,4 @@ def main(args=None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    exit_now(main())

@@ -57,6 +57,7 @@ from ac_common.ros import (
     with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp, stamp_to_ns, step_count
+from ac_common.stop_flag import exit_now
 from ac_common.stop_signals import STOP
 from ac_common.timeline import PlantInfo
 from ac_sim.drivers import REPORT_PERIOD_NS, Housekeeping, PlantStepper, RealtimeLoop
@@ -472,4 +473,4 @@ def main(args: Optional[list] = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    exit_now(main())

@@ -3,14 +3,16 @@
 Importing a node module takes about 1.5 s (rclpy, numba, the compiled kernels).  A
 console script that imported it directly would die of a signal that arrives meanwhile
 (a KeyboardInterrupt traceback, or killed by SIGTERM); here the flag takes it, and the
-node's main() then exits 0 at once.
+node's main() then exits 0 at once.  After main() the process ends without Python's
+finalization (`exit_now`).
 """
 
 from __future__ import annotations
 
 import importlib
+from typing import NoReturn
 
-from ac_common.stop_flag import STOP
+from ac_common.stop_flag import STOP, exit_now
 
 NODE_PROGRAMS = {
     'ac_sim': 'ac_sim.sim_node',
@@ -22,10 +24,10 @@ NODE_PROGRAMS = {
 }
 
 
-def run_program(name: str) -> int:
-    """Install the stop flag, import the program's module, run its main()."""
+def run_program(name: str) -> NoReturn:
+    """Install the stop flag, import the program's module, run its main(), exit (`exit_now`)."""
     STOP.install()
-    return importlib.import_module(NODE_PROGRAMS[name]).main()
+    exit_now(importlib.import_module(NODE_PROGRAMS[name]).main())
 
 
 def ac_sim() -> int:

@@ -54,6 +54,7 @@ from ac_common.ros import (
     make_executor,
     unobserved_topics,
 )
+from ac_common.stop_flag import exit_now
 from ac_common.stop_signals import STOP, wait_for_acks
 from ac_controller.controller_node import NODE_NAME as CONTROLLER_NAME
 from ac_controller.controller_node import ControllerNode
@@ -355,4 +356,4 @@ def main(args: Optional[list] = None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    exit_now(main())

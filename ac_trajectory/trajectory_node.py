@@ -51,6 +51,7 @@ from ac_common.ros import (
     with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp, stamp_seconds, stamp_to_ns
+from ac_common.stop_flag import exit_now
 from ac_common.timeline import SECOND_PLANT, PlantInfo, Timeline, second_plant, tick_window_ns
 from ac_trajectory.health import INVALID, REFUSAL_CAUSES, TickHealth  # noqa: F401
 from ac_trajectory.parameters import TRAJECTORY_SPECS, TrajectoryParameters, build_trajectory
@@ -262,4 +263,4 @@ def main(args=None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    exit_now(main())

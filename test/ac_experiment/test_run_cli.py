@@ -23,6 +23,7 @@ from ac_common.interface import (
     STACK_TOPICS,
 )
 from ac_experiment.run_cli import main as ac_run
+from ac_sim.sim_node import DIAGNOSTICS_STATUS as PLANT_STATUS
 
 pytestmark = pytest.mark.ros  # ac_run starts the nodes
 
@@ -64,6 +65,7 @@ def test_independent_readers_accept_the_bag(recorded):
 
     stamps = {}
     total = 0
+    resent = 0  # states the plant sent again, from its last report
     with AnyReader([recorded]) as reader:
         for connection, _, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
@@ -74,6 +76,10 @@ def test_independent_readers_accept_the_bag(recorded):
                 continue
             key = time.sec * 1_000_000_000 + time.nanosec
             stamps.setdefault(connection.topic, []).append(key)
+            for status in msg.status if connection.topic == '/diagnostics' else ():
+                values = {kv.key: kv.value for kv in status.values}
+                if status.name == PLANT_STATUS and 'states_resent' in values:
+                    resent = max(resent, int(values['states_resent']))
     assert set(STACK_TOPICS) <= set(stamps)
     run = list(range(0, STATES * 1_000_000, 1_000_000))
     for topic in (
@@ -84,8 +90,11 @@ def test_independent_readers_accept_the_bag(recorded):
         '/ac/controller_state',
     ):
         assert sorted(stamps[topic]) == run, (topic, len(stamps[topic]))
-    # /clock: a tick every clock_period_steps (the default 10; the last state's is on it).
-    assert sorted(stamps['/clock']) == run[::10], len(stamps['/clock'])
+    # /clock: a tick every clock_period_steps (the default 10; the last state's is on it),
+    # and one with each state the plant sent again (a peer matched while the loop waited).
+    ticks = stamps['/clock']
+    assert len(ticks) == len(set(ticks)) and set(run[::10]) <= set(ticks) <= set(run)
+    assert len(set(ticks) - set(run[::10])) <= resent, (sorted(ticks), resent)
 
     mcap_file = next(recorded.glob('*.mcap'))
     with open(mcap_file, 'rb') as f:
