@@ -1,6 +1,9 @@
 """Report figure of one or more overlaid runs (matplotlib, Agg backend).
 
-Per joint: q against P, e inside ±ϑ (Eqs. 8–9) and u (Eq. 30); below, α̃ (Eq. 34).
+Per joint: q against P, e inside ±ϑ (Eqs. 8–9), e/ϑ inside ±1 (the late-run bound at the
+scale of the early one) and u (Eq. 30); below, α̃ (Eq. 34).  Each run has its colour; the
+reference and the bound, the same for every run, are drawn once, in colours of their own.
+Every panel has its time axis; `plot_runs` writes PNG and SVG.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import matplotlib
 matplotlib.use('Agg')
 
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
+import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import EngFormatter  # noqa: E402
@@ -23,13 +27,17 @@ from ac_analysis.summary import Tracking, adaptive_gain, effort, states_and_refe
 
 JOINT_TITLES = ('Main boom', 'Auxiliary boom')
 ALPHA_STYLES = ('-', '--', ':')
+REFERENCE_COLOUR = 'black'  # P: no run's colour
+BOUND_COLOUR = 'tab:red'  # ±ϑ and ±1: no run's colour (the runs' cycle skips it)
 
 
 def _style_legend(ax, entries, loc='best') -> None:
-    handles = [Line2D([], [], color='0.3', linestyle=ls, linewidth=lw) for _, ls, lw in entries]
-    ax.legend(
-        handles, [label for label, _, _ in entries], loc=loc, fontsize='small', framealpha=0.8
-    )
+    """Entries (label, linestyle, width[, colour]): what a line means, whatever the run."""
+    handles = [
+        Line2D([], [], color=e[3] if len(e) > 3 else '0.3', linestyle=e[1], linewidth=e[2])
+        for e in entries
+    ]
+    ax.legend(handles, [e[0] for e in entries], loc=loc, fontsize='small', framealpha=0.8)
 
 
 def comparison_figure(
@@ -40,14 +48,19 @@ def comparison_figure(
         raise ValueError(
             'plot_runs needs one tracking and one label per run, and at least one run'
         )
-    colors = plt.rcParams['axes.prop_cycle'].by_key()['color']
-    fig = plt.figure(figsize=(13, 13), layout='constrained')
-    grid = fig.add_gridspec(4, 2, height_ratios=(1, 1, 1, 0.9))
+    colors = [
+        c
+        for c in plt.rcParams['axes.prop_cycle'].by_key()['color']
+        if c not in ('#d62728', '#000000')  # tab:red and black are the bound's and P's
+    ]
+    fig = plt.figure(figsize=(13, 16), layout='constrained')
+    grid = fig.add_gridspec(5, 2, height_ratios=(1, 1, 0.8, 1, 0.9))
     ax_q = [fig.add_subplot(grid[0, j]) for j in range(2)]
     ax_e = [fig.add_subplot(grid[1, j], sharex=ax_q[j]) for j in range(2)]
-    ax_u = [fig.add_subplot(grid[2, j], sharex=ax_q[j]) for j in range(2)]
-    ax_a = fig.add_subplot(grid[3, :], sharex=ax_q[0])
-    any_bound = False
+    ax_r = [fig.add_subplot(grid[2, j], sharex=ax_q[j]) for j in range(2)]
+    ax_u = [fig.add_subplot(grid[3, j], sharex=ax_q[j]) for j in range(2)]
+    ax_a = fig.add_subplot(grid[4, :], sharex=ax_q[0])
+    any_bound = reference_drawn = bound_drawn = False
     for n, (run, tr, label) in enumerate(zip(runs, trackings, labels)):
         color = colors[n % len(colors)]
         qp = states_and_reference(run)
@@ -57,20 +70,34 @@ def comparison_figure(
             if qp is not None:
                 t, q, p = qp
                 ax_q[j].plot(t, q[:, j] * RAD_TO_DEG, color=color, linewidth=1.6)
-                ax_q[j].plot(t, p[:, j] * RAD_TO_DEG, color=color, linestyle='--', linewidth=1.0)
-            ax_e[j].plot(tr.time, tr.error[:, j] * RAD_TO_DEG, color=color, linewidth=1.6)
-            if tr.bound is not None:
-                any_bound = True
-                for sign in (1.0, -1.0):
-                    ax_e[j].plot(
-                        tr.time,
-                        sign * tr.bound[:, j] * RAD_TO_DEG,
-                        color=color,
+                if not reference_drawn:
+                    ax_q[j].plot(
+                        t,
+                        p[:, j] * RAD_TO_DEG,
+                        color=REFERENCE_COLOUR,
                         linestyle='--',
                         linewidth=1.0,
                     )
+            ax_e[j].plot(tr.time, tr.error[:, j] * RAD_TO_DEG, color=color, linewidth=1.6)
+            if tr.bound is not None:
+                any_bound = True
+                with np.errstate(divide='ignore', invalid='ignore'):
+                    ratio = tr.error[:, j] / tr.bound[:, j]
+                ax_r[j].plot(tr.time, ratio, color=color, linewidth=1.4)
+                if not bound_drawn:
+                    for sign in (1.0, -1.0):
+                        ax_e[j].plot(
+                            tr.time,
+                            sign * tr.bound[:, j] * RAD_TO_DEG,
+                            color=BOUND_COLOUR,
+                            linestyle='--',
+                            linewidth=1.0,
+                        )
+                        ax_r[j].axhline(sign, color=BOUND_COLOUR, linestyle='--', linewidth=1.0)
             if u is not None:
                 ax_u[j].plot(u[0], u[1][:, j], color=color, linewidth=1.2)
+        reference_drawn = reference_drawn or qp is not None
+        bound_drawn = bound_drawn or tr.bound is not None
         if alpha is not None:
             for i in range(3):
                 ax_a.plot(
@@ -81,7 +108,11 @@ def comparison_figure(
         ax_q[j].set_title(f'{JOINT_TITLES[j]}: joint angle q{j + 1} and reference P{j + 1}')
         ax_q[j].set_ylabel(f'q{j + 1}, P{j + 1} [deg]')
         _style_legend(
-            ax_q[j], [(f'q{j + 1} measured', '-', 1.6), (f'P{j + 1} reference', '--', 1.0)]
+            ax_q[j],
+            [
+                (f'q{j + 1} measured', '-', 1.6, '0.3'),
+                (f'P{j + 1} reference', '--', 1.0, REFERENCE_COLOUR),
+            ],
         )
         ax_e[j].set_title(
             f'{JOINT_TITLES[j]}: tracking error e{j + 1} = q{j + 1} − P{j + 1}'
@@ -91,9 +122,13 @@ def comparison_figure(
         ax_e[j].axhline(0.0, color='0.6', linewidth=0.6)
         _style_legend(
             ax_e[j],
-            [(f'e{j + 1}', '-', 1.6)] + ([(f'±ϑ{j + 1}', '--', 1.0)] if any_bound else []),
+            [(f'e{j + 1}', '-', 1.6, '0.3')]
+            + ([(f'±ϑ{j + 1}', '--', 1.0, BOUND_COLOUR)] if any_bound else []),
             loc='best',
         )
+        ax_r[j].set_title(f'{JOINT_TITLES[j]}: e{j + 1}/ϑ{j + 1}, inside ±1 while the bound holds')
+        ax_r[j].set_ylabel(f'e{j + 1}/ϑ{j + 1} [–]')
+        ax_r[j].axhline(0.0, color='0.6', linewidth=0.6)
         ax_u[j].set_title(f'{JOINT_TITLES[j]}: control input u{j + 1} (Eq. 30)')
         ax_u[j].set_ylabel(f'u{j + 1} [N·m]')
         ax_u[j].yaxis.set_major_formatter(EngFormatter(sep=' '))
@@ -102,9 +137,11 @@ def comparison_figure(
     ax_a.set_ylabel('α̃ [-]')
     ax_a.set_xlabel('t [s]')
     _style_legend(ax_a, [(f'α̃{i + 1}', ALPHA_STYLES[i], 1.4) for i in range(3)], loc='upper left')
-    for ax in ax_q + ax_e + ax_u + [ax_a]:
+    for ax in ax_q + ax_e + ax_r + ax_u + [ax_a]:
         ax.grid(True, linewidth=0.5, alpha=0.5)
         ax.margins(x=0)
+        ax.set_xlabel('t [s]')
+        ax.tick_params(labelbottom=True)  # shared axes hide all but the last row's labels
     fig.legend(
         [Line2D([], [], color=colors[n % len(colors)], linewidth=2.5) for n in range(len(runs))],
         list(labels),
@@ -118,10 +155,11 @@ def comparison_figure(
 def plot_runs(
     runs: Sequence[RecordedRun], trackings: Sequence[Tracking], labels: Sequence[str], path: Path
 ) -> Path:
-    """Write `comparison_figure` as a PNG at `path`."""
+    """Write `comparison_figure` as a PNG at `path`, and as SVG beside it."""
     fig = comparison_figure(runs, trackings, labels)
     try:
         fig.savefig(path, dpi=110)
+        fig.savefig(Path(path).with_suffix('.svg'))
     finally:
         plt.close(fig)
     return Path(path)

@@ -17,7 +17,9 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+
+from ac_viz.topics import VIEW_TOPICS
 
 NODE_MODULES = {
     'ac_sim': 'ac_sim.sim_node',
@@ -28,6 +30,13 @@ RECORDER_MODULE = 'ac_bag.record_node'
 STACK_MODULE = 'ac_stack.stack_node'
 STACK_PROCESS = 'ac_stack'  # the composed process's name in exit codes and log files
 PLANT_PROCESS = 'ac_sim'
+# Processes that only watch the loop: started with the nodes (in either mode) and stopped
+# with SIGINT like them; the plant never waits for them.  `ac_foxglove` is the live view.
+OBSERVER_MODULES = {
+    'ac_markers': 'ac_viz.markers_node',
+    'ac_foxglove': 'ac_viz.foxglove_node',
+}
+DEFAULT_OBSERVERS = ('ac_markers',)
 
 
 def graph_environment(
@@ -58,7 +67,7 @@ def ros_value(value) -> str:
 def node_command(
     node: str, params_file: Optional[Path] = None, overrides: Optional[Mapping[str, object]] = None
 ) -> List[str]:
-    cmd = [sys.executable, '-m', NODE_MODULES[node], '--ros-args']
+    cmd = [sys.executable, '-m', {**NODE_MODULES, **OBSERVER_MODULES}[node], '--ros-args']
     if params_file is not None:
         cmd += ['--params-file', str(params_file)]
     for name, value in (overrides or {}).items():
@@ -136,6 +145,14 @@ class GraphSpec:
     domain_id: Optional[int] = None
     timeout_sec: float = 600.0
     composed: bool = False
+    observers: Tuple[str, ...] = DEFAULT_OBSERVERS
+    observer_args: Dict[str, List[str]] = field(default_factory=dict)  # before --ros-args
+
+
+def observer_command(spec: GraphSpec, name: str) -> List[str]:
+    """An observer's command: its own arguments, then `-p` overrides and sim time."""
+    cmd = node_command(name, None, {'use_sim_time': True, **spec.overrides.get(name, {})})
+    return cmd[:3] + list(spec.observer_args.get(name, [])) + cmd[3:]
 
 
 def _stop(proc: subprocess.Popen, timeout_sec: float = 15.0) -> Optional[int]:
@@ -178,11 +195,14 @@ def run_graph(
                 RECORDER_MODULE,
                 '-o',
                 str(spec.bag_dir),
+                *VIEW_TOPICS,  # the stack's topics and the markers
                 '--ros-args',
                 '-p',
                 'use_sim_time:=true',
             ]
             start('ac_record', recorder)
+        for name in spec.observers:
+            start(name, observer_command(spec, name))
         if spec.composed:
             # The recorder must match before the loop starts: the stack's own nodes match at once.
             observers = 1 if spec.bag_dir is not None else 0

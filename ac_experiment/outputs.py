@@ -17,7 +17,7 @@ from typing import Iterable, List, Sequence
 from ac_bag.bag_dir import recorder_files
 
 # What ac_run's analysis adds to its bag directory, beside the recorder's own files.
-ANALYSIS_FILES = ('metrics.json', 'plot.png')
+ANALYSIS_FILES = ('metrics.json', 'plot.png', 'plot.svg')  # plot_runs writes the SVG too
 SHOWN = 5  # entries named in a message
 
 

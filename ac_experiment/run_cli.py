@@ -32,7 +32,7 @@ from ac_experiment.experiments import (
     read_params_file,
     with_duration,
 )
-from ac_experiment.graph import GraphSpec, run_graph
+from ac_experiment.graph import DEFAULT_OBSERVERS, GraphSpec, run_graph
 from ac_experiment.outputs import ANALYSIS_FILES, OutputError, Outputs, prepare
 
 
@@ -75,6 +75,14 @@ def build_parser() -> argparse.ArgumentParser:
         help='run the three nodes in one process (ac_stack) instead of three: faster, '
         'the same numbers',
     )
+    parser.add_argument(
+        '--live',
+        nargs='?',
+        const='127.0.0.1',
+        metavar='HOST',
+        help='stream the run live to the Foxglove app (ac_foxglove) on ws://HOST:8765 '
+        '(default HOST 127.0.0.1: this machine only)',
+    )
     return parser
 
 
@@ -87,6 +95,16 @@ def check_run(params_file: Path, duration: Optional[float]) -> None:
         check_run_parameters(with_duration(params, duration))
     except ExperimentError as exc:
         raise ExperimentError(f'params file {params_file}: {exc}') from None
+
+
+def live_view(host: Optional[str]) -> dict:
+    """GraphSpec fields that add the live view (`ac_foxglove` on `host`), or none."""
+    if host is None:
+        return {}
+    return {
+        'observers': DEFAULT_OBSERVERS + ('ac_foxglove',),
+        'observer_args': {'ac_foxglove': ['--host', host]},
+    }
 
 
 def run_outputs(out: Path, name: str) -> Outputs:
@@ -126,6 +144,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             domain_id=domain,
             timeout_sec=args.timeout,
             composed=args.composed,
+            **live_view(args.live),
         )
     )
     print(

@@ -1,6 +1,7 @@
 """Launch the ADCBC stack on a ROS 2 Jazzy install.
 
-Plant, trajectory, controller (and optionally the recorder), all from one params file.
+Plant, trajectory, controller (and optionally the recorder), all from one params file;
+beside them `ac_markers` draws the crane on /ac/crane_markers.
 
     ros2 launch ac_adcbc ac_adcbc.launch.py [params_file:=FILE] [record:=true] [bag:=DIR]
         [duration:=S] [composed:=true]
@@ -34,6 +35,7 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import Parameter
 from launch_ros.substitutions import FindPackageShare
 
+from ac_viz.topics import VIEW_TOPICS
 from launch import LaunchDescription
 
 
@@ -140,9 +142,17 @@ def generate_launch_description():
         executable='ac_record',
         name='ac_record',
         output='screen',
-        arguments=['-o', LaunchConfiguration('bag')],
+        arguments=['-o', LaunchConfiguration('bag'), *VIEW_TOPICS],  # the stack's and markers
         parameters=[sim_time],
         condition=IfCondition(LaunchConfiguration('record')),
+    )
+    # The crane in 3-D beside the loop, in either mode; nothing waits for it.
+    markers = Node(
+        package='ac_adcbc',
+        executable='ac_markers',
+        name='ac_markers',
+        output='screen',
+        parameters=[sim_time],
     )
     return LaunchDescription(
         [
@@ -172,6 +182,7 @@ def generate_launch_description():
                 description='run the three nodes in one process (ac_stack) instead of three',
             ),
             recorder,
+            markers,
             Node(
                 package='ac_adcbc',
                 executable='ac_trajectory',

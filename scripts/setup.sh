@@ -28,4 +28,17 @@ fi
 # First import re-execs once to set LD_LIBRARY_PATH; this also proves rclpy loads.
 "$venv/bin/python" -c 'import rclpy, sensor_msgs.msg, ac_sim.sim_node' \
   || { echo "rclpy does not import in $venv" >&2; exit 1; }
+# ac_animate writes MP4 through ffmpeg (Debian's package); GIF needs nothing more.  Installed
+# where apt-get can (root, or passwordless sudo); never a reason to fail the setup.
+if ! command -v ffmpeg >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
+  apt_get=(apt-get)
+  [ "$(id -u)" -eq 0 ] || apt_get=(sudo -n apt-get)
+  if "${apt_get[@]}" install -y -qq ffmpeg >/dev/null 2>&1 \
+    || { "${apt_get[@]}" update -qq >/dev/null 2>&1 \
+         && "${apt_get[@]}" install -y -qq ffmpeg >/dev/null 2>&1; }; then
+    echo "installed ffmpeg (MP4 animations)"
+  else
+    echo "ffmpeg not installed (no apt-get rights): ac_animate writes GIF, not MP4" >&2
+  fi
+fi
 echo "ready: $venv"

@@ -48,6 +48,7 @@ API = {
     'launch_ros.substitutions': ['FindPackageShare'],
 }
 LOOP_NODES = ('ac_sim', 'ac_trajectory', 'ac_controller')
+OBSERVERS = ['ac_markers']  # beside the loop in either mode
 DEFAULTS = {'record': 'false', 'duration': '', 'composed': 'false'}
 
 
@@ -141,7 +142,14 @@ def started(actions, **arguments):
 def test_launches_the_three_nodes_and_optionally_the_recorder(description):
     actions = description.args[0]
     nodes = nodes_of(actions)
-    assert set(nodes) == {'ac_sim', 'ac_trajectory', 'ac_controller', 'ac_record', 'ac_stack'}
+    assert set(nodes) == {
+        'ac_sim',
+        'ac_trajectory',
+        'ac_controller',
+        'ac_record',
+        'ac_stack',
+        'ac_markers',
+    }
     for name in LOOP_NODES + ('ac_stack',):
         for node in nodes[name]:
             params = node.kwargs['parameters']
@@ -165,7 +173,7 @@ def test_by_default_the_three_nodes_run_as_processes_of_their_own(description, r
         for n in started(description.args[0], record=record, duration=duration)
     ]
     recorder = ['ac_record'] if record == 'true' else []
-    assert sorted(executables) == sorted(list(LOOP_NODES) + recorder)
+    assert sorted(executables) == sorted(list(LOOP_NODES) + recorder + OBSERVERS)
 
 
 @pytest.mark.parametrize('record', ['false', 'true'])
@@ -178,7 +186,9 @@ def test_composed_starts_one_ac_stack_instead_of_the_three_nodes(description, re
     actions = description.args[0]
     run = started(actions, composed='true', record=record, duration=duration)
     recorder = ['ac_record'] if record == 'true' else []
-    assert sorted(n.kwargs['executable'] for n in run) == sorted(['ac_stack'] + recorder)
+    assert sorted(n.kwargs['executable'] for n in run) == sorted(
+        ['ac_stack'] + recorder + OBSERVERS
+    )
     stack = next(n for n in run if n.kwargs['executable'] == 'ac_stack')
     assert 'name' not in stack.kwargs
     wait = stack.kwargs['arguments']
@@ -192,8 +202,14 @@ def test_composed_starts_one_ac_stack_instead_of_the_three_nodes(description, re
 def test_composed_duration_reaches_the_plant_alone_after_the_params_file(description):
     """duration:= as `-p ac_sim:duration:=S` (a float), after the params file so it wins."""
     actions = description.args[0]
-    with_duration = started(actions, composed='true', duration='6.0')
-    without = started(actions, composed='true')
+    with_duration = [
+        n
+        for n in started(actions, composed='true', duration='6.0')
+        if n.kwargs['executable'] == 'ac_stack'
+    ]
+    without = [
+        n for n in started(actions, composed='true') if n.kwargs['executable'] == 'ac_stack'
+    ]
     (stack,) = with_duration
     (plain,) = without
     assert stack is not plain
@@ -313,6 +329,4 @@ def test_a_recorded_launch_makes_the_plant_wait_for_the_recorder(description, re
     ]
     (rule,) = [p for p in sim.kwargs['parameters'] if kind(p) == 'Parameter']
     assert rule.args[0] == 'wait_for_observers' and rule.kwargs['value_type'] is int
-    assert value(rule.args[1], dict(DEFAULTS, record=record)) == (
-        '1' if record == 'true' else '0'
-    )
+    assert value(rule.args[1], dict(DEFAULTS, record=record)) == ('1' if record == 'true' else '0')

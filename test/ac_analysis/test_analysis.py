@@ -155,11 +155,18 @@ def test_comparison_figure_overlays_every_run(nominal_bag, stiff_bag):
     fig = comparison_figure(runs, [tracking(r) for r in runs], ['κ = 0.1', 'κ = 0.2'])
     try:
         assert [t.get_text() for t in fig.legends[0].get_texts()] == ['κ = 0.1', 'κ = 0.2']
-        q_main, _, e_main, _, u_main, _, alpha = (fig.axes[i] for i in (0, 1, 2, 3, 4, 5, 6))
-        assert len(q_main.lines) == 2 * 2  # q and P per run
+        q_main, e_main, ratio_main, u_main, alpha = (fig.axes[i] for i in (0, 2, 4, 6, 8))
+        assert len(q_main.lines) == 2 + 1  # q per run, and P (the same for both) once
         assert len(u_main.lines) == 2
         assert len(alpha.lines) == 3 * 2
         assert 'deg' in q_main.get_ylabel() and 'N·m' in u_main.get_ylabel()
+        assert all(ax.get_xlabel() == 't [s]' for ax in fig.axes)
+        q_colours = {line.get_color() for line in q_main.lines[:2]}
+        assert q_main.lines[2].get_color() not in q_colours  # P apart from every run
+        e_colours = {e_main.lines[0].get_color(), e_main.lines[3].get_color()}
+        assert e_main.lines[1].get_color() not in e_colours  # ±ϑ apart from every e
+        # e/ϑ: one curve per run, inside the bound lines at ±1
+        assert sorted(line.get_ydata()[0] for line in ratio_main.lines[1:3]) == [-1.0, 1.0]
     finally:
         plt.close(fig)
 

@@ -1,0 +1,146 @@
+"""The live view: a WebSocket client subscribed during a run gets what the bag holds."""
+
+from __future__ import annotations
+
+import json
+import re
+import struct
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+from ac_analysis.bag_reader import BagReader
+from ac_bag.msgdef import message_class
+from ac_common.interface import JOINT_STATES_TOPIC, STACK_TOPICS, STEP_TOPICS
+from ac_common.ros import LOOP_QOS
+from ac_common.stamps import stamp_to_ns
+from ac_experiment.graph import GraphSpec, run_graph
+from ac_viz.topics import CRANE_MARKERS_TOPIC, VIEW_TOPICS
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[2]
+SUBPROTOCOL = 'foxglove.sdk.v1'  # what foxglove-sdk's server speaks (v1 protocol)
+MESSAGE_DATA = 0x01  # binary opcode of a message (protocol v1)
+WANTED = (JOINT_STATES_TOPIC, CRANE_MARKERS_TOPIC)
+
+
+class Client:
+    """Subscribes to WANTED as they are advertised; keeps every message received."""
+
+    def __init__(self, port: int):
+        from websockets.sync.client import connect
+
+        self.ws = connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL], open_timeout=30)
+        self.channels = {}  # topic -> advertised channel
+        self.by_subscription = {}
+        self.received = {t: [] for t in WANTED}
+        self.subscribed = threading.Event()
+        self.error = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        try:
+            for frame in self.ws:
+                if isinstance(frame, str):
+                    self._on_text(json.loads(frame))
+                elif frame[0] == MESSAGE_DATA:
+                    sub, log_time = struct.unpack_from('<IQ', frame, 1)
+                    self.received[self.by_subscription[sub]].append(bytes(frame[13:]))
+        except Exception as exc:  # the server stopped with the run: the connection closes
+            self.error = exc
+
+    def _on_text(self, msg):
+        if msg.get('op') != 'advertise':
+            return
+        for channel in msg['channels']:
+            if channel['topic'] in WANTED and channel['topic'] not in self.channels:
+                self.channels[channel['topic']] = channel
+        if set(self.channels) == set(WANTED) and not self.subscribed.is_set():
+            subs = [{'id': n, 'channelId': self.channels[t]['id']} for n, t in enumerate(WANTED)]
+            self.by_subscription = {n: t for n, t in enumerate(WANTED)}
+            self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
+            self.subscribed.set()
+
+    def close(self):
+        self.ws.close()
+        self.thread.join(timeout=10)
+
+
+def wait_for(condition, timeout_sec) -> bool:
+    """Poll `condition` (another process moves it) until it holds or the deadline passes."""
+    deadline = time.monotonic() + timeout_sec
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+def listening_port(log: Path):
+    text = log.read_text() if log.exists() else ''
+    match = re.search(r'ws://127\.0\.0\.1:(\d+)', text)
+    return int(match.group(1)) if match else None
+
+
+# The client's connection is closed in a `finally`, not by a with-block around the run.
+@pytest.mark.filterwarnings('ignore:connect.. must be used as a context manager')
+def test_a_websocket_client_gets_the_run_as_the_bag_holds_it(ros_context, tmp_path):
+    # The plant holds the start for three observers on every per-step topic: the recorder,
+    # the live view, and this test's node, which joins once the client has subscribed.
+    spec = GraphSpec(
+        params_file=REPO / 'config' / 'sec52.yaml',
+        overrides={
+            'ac_sim': {'duration': 0.5, 'wait_for_observers': 3, 'observer_wait_timeout': 120.0}
+        },
+        bag_dir=tmp_path / 'bag',
+        log_dir=tmp_path / 'log',
+        timeout_sec=240,
+        observers=('ac_markers', 'ac_foxglove'),
+        observer_args={'ac_foxglove': ['--port', '0']},
+    )
+    result = {}
+    runner = threading.Thread(target=lambda: result.update(graph=run_graph(spec)))
+    runner.start()
+    client = node = None
+    try:
+        log = tmp_path / 'log' / 'ac_foxglove.log'
+        listening = wait_for(lambda: listening_port(log) is not None, 60)
+        assert listening, 'the live view never said where it listens'
+        client = Client(listening_port(log))
+        wait_for(lambda: client.subscribed.is_set() or client.error, 60)
+        assert client.subscribed.is_set(), (client.error, sorted(client.channels))
+        node = rclpy.create_node('live_view_gate', context=ros_context)
+        for topic in STEP_TOPICS:
+            msg_type = message_class(STACK_TOPICS[topic])
+            node.create_subscription(msg_type, topic, lambda _m: None, LOOP_QOS, raw=True)
+        assert wait_for(lambda: not runner.is_alive(), 240), 'the run did not end'
+    finally:
+        runner.join()
+        if client is not None:
+            client.close()
+        if node is not None:
+            node.destroy_node()
+    graph = result['graph']
+    assert graph.ok, graph.describe_failure()
+    assert client.channels[JOINT_STATES_TOPIC]['encoding'] == 'cdr'
+    assert client.channels[JOINT_STATES_TOPIC]['schemaEncoding'] == 'ros2msg'
+    assert client.channels[CRANE_MARKERS_TOPIC]['schemaName'] == VIEW_TOPICS[CRANE_MARKERS_TOPIC]
+    bag = {}
+    for m in BagReader(tmp_path / 'bag').messages([JOINT_STATES_TOPIC]):
+        bag.setdefault(stamp_to_ns(m.message.header.stamp), m.message)
+    live = {}
+    for data in client.received[JOINT_STATES_TOPIC]:
+        msg = deserialize_message(data, JointState)
+        live.setdefault(stamp_to_ns(msg.header.stamp), msg)
+    assert set(live) == set(bag) and len(bag) == 501
+    for stamp, msg in live.items():
+        assert list(msg.position) == list(bag[stamp].position)
+        assert list(msg.name) == list(bag[stamp].name)
+    assert client.received[CRANE_MARKERS_TOPIC]
