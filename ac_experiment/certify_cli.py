@@ -1,0 +1,322 @@
+"""`ac_certify`: whether the bound holds for every plant of an uncertainty class, how surely.
+
+    ac_certify CAMPAIGN.yaml [-n N] [--seed S] [--out DIR] [--scheduler tcp://HOST:8786]
+               [--workers W] [--in-process] [--chunk-size C] [--rerun-worst K] [--overwrite]
+
+Draws N scenarios of the campaign (scenario 0 is its base run, scenario i is drawn from
+(seed, i) alone), runs them in the batch simulator in chunks on Dask (a LocalCluster on
+127.0.0.1 sized to the cores by default, or the scheduler given) and writes to DIR:
+results.parquet (or results.csv), summary.json, report.md, the figures
+margin_histogram.* and margin_vs_parameters.*, and worst/: the K worst scenarios as
+params files, each re-run through the node graph (recorded) to check that the graph
+reproduces the batch's figure.  A progress bar with an ETA goes to stderr; Ctrl-C stops
+the campaign and writes what is done.  Bad input: one line, rc 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from ac_batch.campaign import Campaign, CampaignError, load_campaign, params_yaml
+from ac_batch.engine import default_chunk_size, make_engine, run_chunks
+from ac_experiment.batch_outputs import (
+    certificate,
+    held_sentence,
+    table_rows,
+    write_figures,
+    write_json,
+    write_table,
+)
+
+SCHEDULER = re.compile(r'^(tcp|tls|inproc|ucx)://[^\s/]+$')
+OUTPUTS = ('results.parquet', 'results.csv', 'summary.json', 'report.md',
+           'margin_histogram.png', 'margin_histogram.svg', 'margin_vs_parameters.png',
+           'margin_vs_parameters.svg', 'worst')  # fmt: skip
+# The node graph reproduces the offline loop to 1e-9 rad (README); the ratio likewise.
+GRAPH_TOLERANCE = 1e-9
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='ac_certify', description=__doc__.splitlines()[0])
+    parser.add_argument('campaign', type=Path, help='campaign YAML (config/campaigns/*.yaml)')
+    parser.add_argument(
+        '-n',
+        '--scenarios',
+        type=int,
+        default=None,
+        help='how many scenarios (default: the campaign\'s)',
+    )
+    parser.add_argument('--seed', type=int, default=None, help='default: the campaign\'s')
+    parser.add_argument(
+        '--out',
+        type=Path,
+        default=None,
+        help='output directory (default: bags/certify/<campaign name>)',
+    )
+    parser.add_argument(
+        '--scheduler', default=None, help='tcp://HOST:PORT of a running dask scheduler'
+    )
+    parser.add_argument(
+        '--workers', type=int, default=None, help='LocalCluster workers (default: the cores)'
+    )
+    parser.add_argument(
+        '--in-process', action='store_true', help='run the chunks in this process, without Dask'
+    )
+    parser.add_argument(
+        '--chunk-size',
+        type=int,
+        default=None,
+        help='scenarios per task (default: about 8 tasks per worker, ≤ 64)',
+    )
+    parser.add_argument(
+        '--rerun-worst',
+        type=int,
+        default=3,
+        metavar='K',
+        help='re-run the K worst scenarios through the node graph (default 3)',
+    )
+    parser.add_argument(
+        '--composed',
+        action='store_true',
+        help='re-run them with the three nodes in one process (same numbers)',
+    )
+    parser.add_argument(
+        '--overwrite',
+        action='store_true',
+        help='replace what an earlier ac_certify wrote to --out',
+    )
+    return parser
+
+
+def check_args(parser: argparse.ArgumentParser, args) -> None:
+    if args.scenarios is not None and args.scenarios < 1:
+        parser.error(f'-n must be ≥ 1, got {args.scenarios}')
+    if args.seed is not None and args.seed < 0:
+        parser.error(f'--seed must be ≥ 0, got {args.seed}')
+    if args.chunk_size is not None and args.chunk_size < 1:
+        parser.error(f'--chunk-size must be ≥ 1, got {args.chunk_size}')
+    if args.workers is not None and args.workers < 1:
+        parser.error(f'--workers must be ≥ 1, got {args.workers}')
+    if args.rerun_worst < 0:
+        parser.error(f'--rerun-worst must be ≥ 0, got {args.rerun_worst}')
+    if args.scheduler is not None and not SCHEDULER.match(args.scheduler):
+        parser.error(f'--scheduler must look like tcp://HOST:PORT, got {args.scheduler!r}')
+    if args.scheduler is not None and args.in_process:
+        parser.error('--scheduler and --in-process exclude each other')
+
+
+def prepare_out(out: Path, overwrite: bool) -> None:
+    """Create `out`; refuse one that holds anything but our outputs, or ours without overwrite."""
+    if out.exists():
+        present = [p.name for p in out.iterdir()]
+        foreign = [p for p in present if p not in OUTPUTS]
+        if foreign:
+            raise CampaignError(f'{out} holds {foreign[0]!r}, which ac_certify did not write')
+        if present and not overwrite:
+            raise CampaignError(f'{out} holds an earlier result; use --overwrite or another --out')
+        for name in present:
+            path = out / name
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def progress_bar(total: int, description: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit='scenario', desc=description, file=sys.stderr,
+                mininterval=1.0, dynamic_ncols=True)  # fmt: skip
+
+
+def run_campaign(campaign: Campaign, count: int, seed: int, engine, chunk_size: Optional[int]):
+    """(results, interrupted, wall seconds) of scenarios 0 … count − 1 on `engine`."""
+    size = chunk_size or default_chunk_size(count, engine.workers)
+    t0 = time.monotonic()
+    with progress_bar(count, 'ac_certify') as bar:
+        results, interrupted = run_chunks(engine, campaign, seed, count, size, bar.update)
+    return results, interrupted, time.monotonic() - t0
+
+
+def worst_indices(margin: np.ndarray, done: np.ndarray, k: int) -> List[int]:
+    """The k scenarios of smallest margin among those run (NaN counts as the worst)."""
+    keyed = np.where(np.isfinite(margin), margin, -np.inf)
+    order = [int(i) for i in np.argsort(keyed, kind='stable') if done[i]]
+    return order[:k]
+
+
+def write_worst(out: Path, campaign: Campaign, seed: int, indices: List[int]) -> List[Path]:
+    folder = out / 'worst'
+    folder.mkdir(exist_ok=True)
+    paths = []
+    for rank, i in enumerate(indices, 1):
+        path = folder / f'scenario_{i}.yaml'
+        path.write_text(params_yaml(
+            campaign.scenario(i, seed),
+            f'Scenario {i} of {campaign.path.name} (seed {seed}), the {rank}. worst margin.\n'
+            f'Run it through the node graph: ac_run --params-file {path.name}',
+        ))  # fmt: skip
+        paths.append(path)
+    return paths
+
+
+def rerun_through_graph(params_file: Path, composed: bool) -> Dict[str, Any]:
+    """Run one params file through the node graph, recorded; its per-joint max |e|/ϑ."""
+    from ac_analysis.analyze import analyze
+    from ac_experiment.graph import GraphSpec, run_graph
+    from ac_experiment.run_cli import run_domain_id
+
+    bag = params_file.with_suffix('')
+    result = run_graph(GraphSpec(
+        params_file=params_file, bag_dir=bag, log_dir=bag.with_name(bag.name + '.log'),
+        domain_id=run_domain_id(), timeout_sec=900.0, composed=composed,
+    ))  # fmt: skip
+    if not result.ok:
+        return {'ok': False, 'failure': result.describe_failure().splitlines()[0]}
+    document = analyze([bag], [bag.name], params_file, False, None)
+    joints = document['bags'][0]['joints']
+    return {'ok': True, 'bag': str(bag), 'wall_s': result.wall_time,
+            'max_ratio': [j['max_bound_ratio'] for j in joints]}  # fmt: skip
+
+
+def check_worst(worst: List[Dict[str, Any]], columns, composed: bool) -> None:
+    """Add each re-run's graph figures and whether they equal the batch's (in place)."""
+    for rank, entry in enumerate(worst, 1):
+        print(f"ac_certify: re-running scenario {entry['scenario']} through the node graph "
+              f'({rank} of {len(worst)}, recorded)', flush=True)  # fmt: skip
+        graph = rerun_through_graph(Path(entry['params_file']), composed)
+        entry['graph'] = graph
+        i = entry['row']
+        batch = [float(columns['max_ratio_1'][i]), float(columns['max_ratio_2'][i])]
+        if graph['ok']:
+            diff = max(abs(a - b) for a, b in zip(graph['max_ratio'], batch))
+            entry['graph_difference'] = diff
+            entry['reproduced'] = bool(diff <= GRAPH_TOLERANCE)
+        else:
+            entry['reproduced'] = False
+
+
+def report_text(summary: Dict[str, Any]) -> str:
+    cert = summary['certificate']
+    lines = [
+        f"# ac_certify: {summary['campaign']}",
+        '',
+        summary['description'] or '',
+        '',
+        f"**{held_sentence(cert)}.**",
+        '',
+        f"- scenarios: {cert['scenarios_run']} run of {summary['scenarios_requested']} asked"
+        + (' (interrupted)' if summary['interrupted'] else '')
+        + f", seed {summary['seed']}; engine: {summary['engine']}; "
+        f"{summary['wall_s']:.1f} s wall",
+    ]
+    if cert['scenarios_run']:
+        q = cert['margin_quantiles']
+        lines.append(
+            f"- worst margin 1 − max|e|/ϑ: {cert['worst_margin']:.4f}; quantiles 1 %: "
+            f"{q['q01']:.4f}, 5 %: {q['q05']:.4f}, median: {q['q50']:.4f}"
+        )
+    zero = summary.get('scenario_0')
+    if zero:
+        lines.append(
+            f"- scenario 0 (the base run): max|e|/ϑ {zero['max_ratio_1']:.4f} main, "
+            f"{zero['max_ratio_2']:.4f} aux"
+        )
+    lines += ['', '![worst margin](margin_histogram.png)', '',
+              '![margin against each drawn parameter](margin_vs_parameters.png)', '',
+              '## Worst scenarios', '',
+              '| scenario | margin | max\\|e\\|/ϑ main | aux | node graph | reproduced |',
+              '| --- | --- | --- | --- | --- | --- |']  # fmt: skip
+    for w in summary['worst']:
+        graph = w.get('graph')
+        if graph is None:
+            shown, ok = 'not re-run', '–'
+        elif graph['ok']:
+            shown = ', '.join(f'{r:.6f}' for r in graph['max_ratio'])
+            ok = (
+                f"yes (Δ {w['graph_difference']:.1e})"
+                if w['reproduced']
+                else (f"**no** (Δ {w['graph_difference']:.1e})")
+            )
+        else:
+            shown, ok = f"failed: {graph['failure']}", '**no**'
+        lines.append(
+            f"| {w['scenario']} (`worst/{Path(w['params_file']).name}`) | {w['margin']:.4f} | "
+            f"{w['max_ratio_1']:.6f} | {w['max_ratio_2']:.6f} | {shown} | {ok} |"
+        )
+    return '\n'.join(lines) + '\n'
+
+
+def certify(args) -> int:
+    campaign = load_campaign(args.campaign)
+    count = args.scenarios or campaign.scenarios
+    seed = campaign.seed if args.seed is None else args.seed
+    out = args.out or Path('bags') / 'certify' / args.campaign.stem
+    prepare_out(out, args.overwrite)
+    with make_engine(args.scheduler, args.workers, args.in_process) as engine:
+        engine_name = engine.description
+        results, interrupted, wall = run_campaign(campaign, count, seed, engine, args.chunk_size)
+    indices = list(range(count))
+    drawn = [campaign.drawn(campaign.scenario(i, seed)) for i in indices]
+    result = results.result()
+    columns = table_rows(indices, drawn, result, results.done)
+    table_path = write_table(out, columns)
+    names = [n for n in drawn[0]] if drawn else []
+    write_figures(out, columns, names)
+    worst_rows = worst_indices(result.margin, results.done, max(args.rerun_worst, 3))
+    files = write_worst(out, campaign, seed, worst_rows)
+    worst = [
+        {'scenario': i, 'row': i, 'params_file': str(f), 'margin': float(result.margin[i]),
+         'max_ratio_1': float(columns['max_ratio_1'][i]),
+         'max_ratio_2': float(columns['max_ratio_2'][i])}
+        for i, f in zip(worst_rows, files)
+    ]  # fmt: skip
+    if args.rerun_worst and not interrupted:
+        check_worst(worst[: args.rerun_worst], columns, args.composed)
+    summary = {
+        'campaign': str(args.campaign),
+        'description': campaign.description,
+        'seed': seed,
+        'scenarios_requested': count,
+        'interrupted': interrupted,
+        'engine': engine_name,
+        'wall_s': wall,
+        'results': table_path.name,
+        'certificate': certificate(result, results.done),
+        'scenario_0': (
+            {k: float(columns[k][0]) for k in ('max_ratio_1', 'max_ratio_2', 'margin')}
+            if results.done[0]
+            else None
+        ),
+        'worst': worst,
+    }
+    write_json(out / 'summary.json', summary)
+    (out / 'report.md').write_text(report_text(summary))
+    print(f"ac_certify: {held_sentence(summary['certificate'])}; wrote {out}")
+    not_reproduced = [w for w in worst if w.get('reproduced') is False]
+    if not_reproduced:
+        print(f'ac_certify: the node graph did not reproduce scenario '
+              f"{not_reproduced[0]['scenario']}", file=sys.stderr)  # fmt: skip
+        return 1
+    return 130 if interrupted else 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    check_args(parser, args)
+    try:
+        return certify(args)
+    except (CampaignError, OSError) as exc:
+        print(f'ac_certify: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,275 @@
+"""`ac_tune`: the gains with the widest certified margin, within effort and smoothness limits.
+
+    ac_tune CAMPAIGN.yaml --trials T [--scenarios-per-trial N] [--storage URL] [--out DIR]
+            [--seed S] [--certify-scenarios M] [--scheduler tcp://HOST:8786] [--workers W]
+            [--in-process]
+
+Searches ξ, κ, k1, k2 and φ within the campaign's `tune` ranges (never the bound) with
+Optuna (TPE, or CMA-ES), and a random search of the same budget for comparison, each
+trial scored on the same N training scenarios (`ac_batch.tuning`).  The studies persist
+in Optuna's RDB storage: --storage, else $AC_TUNE_STORAGE, else sqlite in DIR; the URL
+may hold credentials, so it is written nowhere.  Writes to DIR: best.yaml (an
+ac_controller params file the node loads as it is), summary.json and report.md, which
+certifies the best gains of both searches and the campaign's own (the paper's) on M fresh
+scenarios and compares them.  Bad input: one line, rc 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional
+
+import numpy as np
+import yaml
+
+from ac_batch.campaign import Campaign, CampaignError, load_campaign
+from ac_batch.engine import chunks, default_chunk_size, make_engine, run_table_chunk
+from ac_batch.simulate import BatchResult
+from ac_batch.table import ScenarioTable, node_values
+from ac_batch.tuning import (
+    controller_overrides,
+    evaluate_gains,
+    masked,
+    open_study,
+    run_study,
+    score_batch,
+    search_space,
+    with_gains,
+)
+from ac_experiment.batch_outputs import certificate, held_sentence, write_json
+from ac_experiment.certify_cli import SCHEDULER
+
+STORAGE_ENV = 'AC_TUNE_STORAGE'
+GAIN_NAMES = ('servo_gain', 'kappa', 'adaptation_gain', 'adaptation_decay', 'phi')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='ac_tune', description=__doc__.splitlines()[0])
+    parser.add_argument('campaign', type=Path)
+    parser.add_argument('--trials', type=int, required=True, help='trials of each search')
+    parser.add_argument(
+        '--scenarios-per-trial',
+        type=int,
+        default=None,
+        help='training scenarios (default: the campaign\'s tune section)',
+    )
+    parser.add_argument('--storage', default=None,
+                        help=f'SQLAlchemy URL of the study (default: ${STORAGE_ENV}, else '
+                        'sqlite in --out); never written to reports or logs')  # fmt: skip
+    parser.add_argument('--study-name', default=None, help='default: the campaign name')
+    parser.add_argument(
+        '--out', type=Path, default=None, help='default: bags/tune/<campaign name>'
+    )
+    parser.add_argument('--seed', type=int, default=None, help='default: the campaign\'s')
+    parser.add_argument(
+        '--certify-scenarios',
+        type=int,
+        default=200,
+        help='fresh scenarios the best gains are certified on (default 200)',
+    )
+    parser.add_argument('--scheduler', default=None)
+    parser.add_argument('--workers', type=int, default=None)
+    parser.add_argument('--in-process', action='store_true')
+    return parser
+
+
+def check_args(parser, args) -> None:
+    for name in ('trials', 'scenarios_per_trial', 'certify_scenarios', 'workers'):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            parser.error(f'--{name.replace("_", "-")} must be ≥ 1, got {value}')
+    if args.scheduler is not None and not SCHEDULER.match(args.scheduler):
+        parser.error(f'--scheduler must look like tcp://HOST:PORT, got {args.scheduler!r}')
+
+
+def storage_url(option: Optional[str], out: Path) -> str:
+    """--storage, else $AC_TUNE_STORAGE, else a sqlite file in `out`."""
+    url = option or os.environ.get(STORAGE_ENV)
+    return url or f'sqlite:///{(out / "study.db").resolve()}'
+
+
+class Evaluator:
+    """A table's figures on the engine, in chunks (the tuning batches)."""
+
+    def __init__(self, engine):
+        self.engine = engine
+
+    def __call__(self, table: ScenarioTable) -> BatchResult:
+        size = default_chunk_size(len(table), self.engine.workers)
+        parts = chunks(len(table), size)
+        pieces: Dict[int, np.ndarray] = {}
+        for i, v in self.engine.map(run_table_chunk, [(table.rows(a, b),) for a, b in parts]):
+            pieces[i] = v
+        values = np.concatenate([pieces[i] for i in range(len(parts))], axis=0)
+        return BatchResult(values)
+
+
+def paper_gains(campaign: Campaign) -> Dict[str, Any]:
+    """The campaign's own gains (scenario 0's controller), for the comparison."""
+    values = node_values(campaign.scenario(0), 'ac_controller')
+    return {name: values[name] for name in GAIN_NAMES}
+
+
+def best_yaml(campaign: Campaign, overrides: Mapping[str, Any], comment: str) -> str:
+    """An ac_controller params file: the campaign's controller with the best gains."""
+    controller = dict(campaign.scenario(0).get('ac_controller', {}))
+    controller.update({k: (list(v) if isinstance(v, (list, tuple)) else v)
+                       for k, v in overrides.items()})  # fmt: skip
+    doc = {'ac_controller': {'ros__parameters': controller}}
+    head = ''.join(f'# {line}\n' for line in comment.splitlines())
+    return head + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+
+
+def certify_gains(campaign, overrides, seed, count, evaluate) -> Dict[str, Any]:
+    """Certificate and score of gains on fresh scenarios (indices 1 … count of `seed`)."""
+    scenarios = with_gains(campaign.scenarios_of(range(1, count + 1), seed), overrides)
+    result = evaluate(ScenarioTable.build(scenarios))
+    done = np.ones(len(result), dtype=bool)
+    return {'certificate': certificate(result, done),
+            'score': score_batch(result, campaign.tune).to_dict()}  # fmt: skip
+
+
+def _gain_text(gains: Mapping[str, Any]) -> str:
+    def fmt(v):
+        return (
+            '(' + ', '.join(f'{x:.4g}' for x in v) + ')'
+            if isinstance(v, (list, tuple))
+            else f'{v:.4g}'
+        )
+
+    return ', '.join(f'{k} {fmt(v)}' for k, v in gains.items())
+
+
+def report_text(summary: Mapping[str, Any]) -> str:
+    tune = summary['tune']
+    lines = [
+        f"# ac_tune: {summary['campaign']}",
+        '',
+        f"Objective: the {tune['objective']} of the margin 1 − max|e|/ϑ over "
+        f"{summary['scenarios_per_trial']} training scenarios, subject to max|u| ≤ "
+        f"{tune['max_abs_u']} N·m and TV(u) ≤ {tune['tv_u']} N·m/s; {summary['trials']} trials "
+        f"each; {summary['wall_s']:.0f} s wall.",
+        '',
+        f"Certified on {summary['certify_scenarios']} fresh scenarios (seed "
+        f"{summary['certify_seed']}):",
+        '',
+        '| gains | training score | fresh: held | fresh: P(leave) ≤ (95 %) | worst margin | '
+        'margin statistic | within limits |',
+        '| --- | --- | --- | --- | --- | --- | --- |',
+    ]
+    for row in summary['compared']:
+        cert, score = row['fresh']['certificate'], row['fresh']['score']
+        training = row.get('training_score')
+        lines.append(
+            f"| {row['name']}: {_gain_text(row['gains'])} | "
+            f"{'–' if training is None else f'{training:.4f}'} | "
+            f"{cert['held']} of {cert['scenarios_run']} | "
+            f"{cert['failure_probability_upper_bound']:.3g} | {cert['worst_margin']:.4f} | "
+            f"{score['margin_statistic']:.4f} | {'yes' if score['feasible'] else 'no'} |"
+        )
+    best = summary['compared'][1]
+    lines += ['', f"best.yaml holds the {best['name']} gains: "
+              f"{held_sentence(best['fresh']['certificate'])}."]  # fmt: skip
+    return '\n'.join(lines) + '\n'
+
+
+def tune(args) -> int:
+    campaign = load_campaign(args.campaign)
+    spec = campaign.tune
+    if not spec.gains:
+        raise CampaignError(f'{args.campaign}: has no tune section with gains')
+    seed = campaign.seed if args.seed is None else args.seed
+    count = args.scenarios_per_trial or spec.scenarios_per_trial
+    out = args.out or Path('bags') / 'tune' / args.campaign.stem
+    out.mkdir(parents=True, exist_ok=True)
+    url = storage_url(args.storage, out)
+    name = args.study_name or args.campaign.stem
+    training = campaign.scenarios_of(range(count), seed)
+    space = search_space(spec)
+    t0 = time.monotonic()
+    from tqdm import tqdm
+
+    # Both studies first: a storage that cannot be opened fails before any work starts.
+    opened = {kind: open_study(url, f'{name}-{kind}', kind, seed)
+              for kind in (spec.sampler, 'random')}  # fmt: skip
+    with make_engine(args.scheduler, args.workers, args.in_process) as engine:
+        evaluate = Evaluator(engine)
+
+        def objective(point):
+            return evaluate_gains(training, controller_overrides(point), spec, evaluate)
+
+        studies = {}
+        for kind in (spec.sampler, 'random'):
+            with tqdm(total=args.trials, desc=f'ac_tune {kind}', unit='trial',
+                      file=sys.stderr) as bar:  # fmt: skip
+                studies[kind] = run_study(opened[kind], args.trials, space, objective, bar.update)
+        certify_seed = seed + 1  # fresh scenarios: another generator than the training set's
+        compared = [{'name': 'campaign (paper)', 'gains': paper_gains(campaign),
+                     'training_score': None, 'overrides': {}}]  # fmt: skip
+        for kind, study in studies.items():
+            overrides = controller_overrides(study.best_trial.params)
+            gains = dict(paper_gains(campaign), **overrides)
+            compared.append({'name': f'{kind} best', 'gains': gains,
+                             'training_score': float(study.best_value),
+                             'overrides': overrides})  # fmt: skip
+        zero = evaluate_gains(training, {}, spec, evaluate)
+        compared[0]['training_score'] = None if zero is None else zero.score
+        for row in compared:
+            row['fresh'] = certify_gains(campaign, row['overrides'], certify_seed,
+                                         args.certify_scenarios, evaluate)  # fmt: skip
+    summary = {
+        'campaign': str(args.campaign),
+        'trials': args.trials,
+        'scenarios_per_trial': count,
+        'seed': seed,
+        'certify_seed': certify_seed,
+        'certify_scenarios': args.certify_scenarios,
+        'tune': {
+            'objective': spec.objective
+            if spec.objective == 'min'
+            else f'{spec.quantile:g} quantile',
+            'sampler': spec.sampler,
+            'max_abs_u': spec.max_abs_u,
+            'tv_u': spec.tv_u,
+            'ranges': spec.gains,
+        },  # fmt: skip
+        'study_names': [f'{name}-{kind}' for kind in studies],
+        'wall_s': time.monotonic() - t0,
+        'compared': [{k: v for k, v in row.items() if k != 'overrides'} for row in compared],
+    }
+    (out / 'best.yaml').write_text(best_yaml(
+        campaign, compared[1]['overrides'],
+        f'ac_tune {args.campaign.name}: the {spec.sampler} search\'s best gains '
+        f"(training score {compared[1]['training_score']:.4f}).\n"
+        'Load it with: ac_controller --ros-args --params-file best.yaml',
+    ))  # fmt: skip
+    write_json(out / 'summary.json', summary)
+    (out / 'report.md').write_text(report_text(summary))
+    print(f'ac_tune: wrote {out} (best.yaml, summary.json, report.md)')
+    return 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    check_args(parser, args)
+    try:
+        return tune(args)
+    except (CampaignError, OSError, ValueError) as exc:
+        print(f'ac_tune: {_without_url(str(exc), args)}', file=sys.stderr)
+        return 2
+
+
+def _without_url(text: str, args) -> str:
+    """An error message with the storage URL (which may hold a password) masked."""
+    for url in (args.storage, os.environ.get(STORAGE_ENV)):
+        text = masked(text, url)
+    return text
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
