@@ -18,6 +18,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
@@ -31,10 +33,16 @@
   <!-- rosdep has no key for the mcap, zstandard and lz4 modules; this pip key brings them
        (mcap requires zstandard and lz4). -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- ac_animate writes MP4 through ffmpeg (GIF needs nothing more than matplotlib). -->
+  <exec_depend>ffmpeg</exec_depend>
+  <!-- foxglove-sdk (ac_foxglove) has no rosdep key: pip install foxglove-sdk. -->
+  <!-- dask, distributed, optuna and pyarrow (ac_certify, ac_tune) have no rosdep key: pip
+       install -r requirements.txt (pinned there and in setup.py). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
+  <test_depend>python3-websockets</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

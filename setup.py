@@ -15,18 +15,27 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
+        ('share/' + package_name + '/config/campaigns', glob('config/campaigns/*.yaml')),
+        ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
     # rclpy and the message packages come from a ROS 2 Jazzy install, or on a bare
     # machine from PyPI: pip install "ac_adcbc[ros]".
-    install_requires=['setuptools', 'numpy', 'numba', 'scipy', 'pyyaml', 'tqdm'],
+    install_requires=[
+        'setuptools', 'numpy', 'numba', 'scipy', 'pyyaml', 'tqdm',
+        # ac_certify / ac_tune: Dask for the campaigns, Optuna for the gain search, pyarrow for
+        # results.parquet (dask and distributed must be the same version).
+        'dask==2026.8.0', 'distributed==2026.8.0', 'optuna==5.1.0', 'pyarrow==26.0.1',
+    ],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'analysis': ['matplotlib', 'mcap', 'mcap-ros2-support', 'zstandard'],
+        'live': ['foxglove-sdk==0.30.3'],  # ac_foxglove
         'test': [
             'pytest',
             'rosbags',
+            'websockets==17.4',
             'colcon-common-extensions',
             'hypothesis',
             'import-linter',
@@ -50,6 +59,11 @@ setup(
             'ac_analyze = ac_analysis.analyze:main',
             'ac_run = ac_experiment.run_cli:main',
             'ac_experiment = ac_experiment.experiment_cli:main',
+            'ac_certify = ac_experiment.certify_cli:main',
+            'ac_tune = ac_experiment.tune_cli:main',
+            'ac_markers = ac_viz.markers_node:main',
+            'ac_animate = ac_viz.animate:main',
+            'ac_foxglove = ac_viz.foxglove_node:main',
         ],
     },
 )

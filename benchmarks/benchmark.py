@@ -21,6 +21,11 @@
    default scheduling and with `realtime_priority` (SCHED_FIFO) where the OS allows it;
 6. replay: `ac_replay --rate 4` of a 2 s bag: the received span against the recorded
    span / rate.
+7. batch: the batch simulator on config/campaigns/sec52_class.yaml: 1000 scenarios × 60 s
+   at 1 kHz in process over every core (table build and simulation apart), the speed-up
+   from 1 to 2 Dask workers on the same chunks, and Dask's overhead (a LocalCluster of
+   one worker per core) against the same chunks run in process one after another, each
+   over every core.  Goals: ≤ 10 s, ≥ 1.8×, ≤ 10 %.
 Targets: the law as the node runs it ≤ 3 µs, offline ≤ 0.1 s, three processes ≤ 1.2 ×
 ping-pong per step (60 s in ≤ 20 s), nodes in one process and composed ≤ 150 µs per step
 (60 s in ≤ 9 s), recorder
@@ -165,6 +170,97 @@ def composed_step_us(seconds: float) -> float:
         raise RuntimeError(f'ac_stack exited {done.returncode} without its timing: {done.stderr}')
     steps, wall = found[-1]
     return float(wall) / int(steps) * 1e6
+
+
+def _stack_timing_us(done: subprocess.CompletedProcess) -> float:
+    found = STACK_TIMING.findall(done.stdout + done.stderr)
+    if done.returncode != 0 or not found:
+        raise RuntimeError(f'ac_stack exited {done.returncode} without its timing: {done.stderr}')
+    steps, wall = found[-1]
+    return float(wall) / int(steps) * 1e6
+
+
+def _watch_live_view(port_log: Path, stop) -> None:
+    """A Foxglove client subscribed to every channel the live view advertises, until `stop`."""
+    from websockets.sync.client import connect
+
+    deadline = time.monotonic() + 60
+    port = None
+    while port is None and time.monotonic() < deadline and not stop.is_set():
+        found = re.search(
+            r'ws://127\.0\.0\.1:(\d+)', port_log.read_text() if port_log.exists() else ''
+        )
+        port = int(found.group(1)) if found else time.sleep(0.05)
+    if port is None:
+        return
+    with connect(f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1']) as ws:
+        subscribed = set()
+        while not stop.is_set():
+            try:
+                frame = ws.recv(timeout=0.1)
+            except TimeoutError:
+                continue
+            except Exception:  # the live view stopped
+                return
+            if isinstance(frame, str) and '"advertise"' in frame:
+                channels = [c['id'] for c in json.loads(frame)['channels']]
+                new = [c for c in channels if c not in subscribed]
+                subscribed.update(new)
+                subs = [{'id': c, 'channelId': c} for c in new]
+                ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
+
+
+def live_view_slowdown(seconds: float = 5.0) -> Dict[str, float]:
+    """µs per lockstep step of `ac_stack` alone, then with the live view on, and the ratio.
+
+    Live: `ac_markers` and `ac_foxglove` as processes beside the stack (which waits for
+    the live view to be matched) and a WebSocket client subscribed to every channel.
+    Goal: ≤ 1.10 (live viewing slows the loop by at most 10 %).
+    """
+    import threading
+
+    from ac_experiment.graph import GraphSpec, observer_command
+
+    env = graph_environment()
+    timeout = 120 + 10 * seconds
+    plain = subprocess.run(
+        stack_command(overrides={'ac_sim': {'duration': seconds}}),
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / 'ac_foxglove.log'
+        spec = GraphSpec(observer_args={'ac_foxglove': ['--port', '0']})
+        observers = [
+            subprocess.Popen(
+                observer_command(spec, name),
+                env=env,
+                stdout=open(Path(tmp) / f'{name}.log', 'w'),
+                stderr=subprocess.STDOUT,
+            )
+            for name in ('ac_markers', 'ac_foxglove')
+        ]
+        stop = threading.Event()
+        client = threading.Thread(target=_watch_live_view, args=(log, stop), daemon=True)
+        client.start()
+        try:
+            live = subprocess.run(
+                stack_command(overrides={'ac_sim': {'duration': seconds}}, wait_for_observers=1),
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+            )
+        finally:
+            stop.set()
+            client.join(timeout=10)
+            for p in observers:
+                p.send_signal(signal.SIGINT)
+                p.wait(timeout=30)
+    plain_us, live_us = _stack_timing_us(plain), _stack_timing_us(live)
+    return {'plain_us': plain_us, 'live_us': live_us, 'ratio': live_us / plain_us}
 
 
 def make_executor_for(context):
@@ -563,6 +659,9 @@ TARGETS = {
     'realtime_1khz_fifo_jitter_p99_us': (None, RT_GOALS['jitter_p99_us']),
     'realtime_1khz_fifo_latency_p99_us': (None, RT_GOALS['latency_p99_us']),
     'replay_pacing_error_percent': (-10.0, 10.0),
+    'batch_1000x60s_s': (None, 10.0),
+    'batch_speedup_1_to_2_workers': (1.8, None),
+    'batch_dask_overhead_percent': (None, 10.0),
 }
 
 
@@ -683,6 +782,68 @@ def print_transport(figures, results: Dict[str, Any]) -> None:
         )
 
 
+BATCH_CAMPAIGN = ROOT / 'config' / 'campaigns' / 'sec52_class.yaml'
+
+
+def batch_figures(scenarios: int = 1000, chunk_size: int = 25) -> Dict[str, float]:
+    """Wall times of the batch simulator: in process, and on Dask with 1 and 2 workers."""
+    from ac_batch.campaign import load_campaign
+    from ac_batch.engine import DaskEngine, InProcessEngine, run_chunks
+    from ac_batch.simulate import simulate
+    from ac_batch.table import ScenarioTable
+
+    campaign = load_campaign(BATCH_CAMPAIGN)
+    simulate(ScenarioTable.build(campaign.scenarios_of(range(2))))  # load the compiled code
+    t0 = time.perf_counter()
+    table = ScenarioTable.build(campaign.scenarios_of(range(scenarios)))
+    t1 = time.perf_counter()
+    simulate(table)
+    t2 = time.perf_counter()
+    out = {'batch_table_build_s': t1 - t0, 'batch_simulate_s': t2 - t1,
+           'batch_1000x60s_s': (t2 - t0) * 1000.0 / scenarios}  # fmt: skip
+    t3 = time.perf_counter()
+    simulate(table.rows(0, 50), threads=1)
+    out['batch_ms_per_scenario_one_thread'] = (time.perf_counter() - t3) * 1000.0 / 50
+    part = min(scenarios, 200)
+    t4 = time.perf_counter()
+    run_chunks(InProcessEngine(), campaign, campaign.seed, part, chunk_size)
+    in_process = time.perf_counter() - t4
+    walls = {}
+    for workers in (1, 2):
+        with DaskEngine(workers=workers) as engine:
+            engine.warm_up()  # every worker has loaded the compiled code
+            t5 = time.perf_counter()
+            run_chunks(engine, campaign, campaign.seed, part, chunk_size)
+            walls[workers] = time.perf_counter() - t5
+    out['batch_dask_1_worker_s'] = walls[1]
+    out['batch_dask_2_workers_s'] = walls[2]
+    out['batch_in_process_chunks_s'] = in_process
+    out['batch_speedup_1_to_2_workers'] = walls[1] / walls[2]
+    cores = min(2, os.cpu_count() or 1)
+    out['batch_dask_overhead_percent'] = 100.0 * (walls[cores] - in_process) / in_process
+    return out
+
+
+def print_batch(results: Dict[str, Any]) -> None:
+    figures = batch_figures()
+    results.update(figures)
+    print(
+        f"batch, 1000 × 60 s at 1 kHz:     {figures['batch_1000x60s_s']:8.2f} s wall  "
+        f"(table {figures['batch_table_build_s']:.2f} s + simulation "
+        f"{figures['batch_simulate_s']:.2f} s; {figures['batch_ms_per_scenario_one_thread']:.1f}"
+        ' ms per scenario on one thread; target ≤ 10)'
+    )
+    print(
+        f"batch, 1 → 2 Dask workers:      {figures['batch_speedup_1_to_2_workers']:8.2f} ×"
+        f"  ({figures['batch_dask_1_worker_s']:.2f} s → {figures['batch_dask_2_workers_s']:.2f} s"
+        ' for 200 scenarios; target ≥ 1.8)'
+    )
+    print(
+        f"batch, Dask against in process: {figures['batch_dask_overhead_percent']:+8.1f} %"
+        f"  ({figures['batch_in_process_chunks_s']:.2f} s in process; target ≤ 10)"
+    )
+
+
 def machine() -> Dict[str, Any]:
     """What the figures depend on besides the code: cores, load, interpreter."""
     return {
@@ -710,7 +871,7 @@ def write_json(path: Path, args, results: Dict[str, Any], load_at_start: Dict[st
     path.write_text(json.dumps(document, indent=2, ensure_ascii=False) + '\n')
 
 
-FIGURES = ('law', 'offline', 'graph', 'composed', 'recorder', 'realtime', 'replay')
+FIGURES = ('law', 'offline', 'graph', 'composed', 'recorder', 'realtime', 'replay', 'batch')
 
 
 def main() -> None:
@@ -742,6 +903,8 @@ def main() -> None:
     if 'composed' in figures:
         print_composed(args.graph_seconds, results)
     print_transport(figures, results)
+    if 'batch' in figures:
+        print_batch(results)
     if args.json is not None:
         write_json(args.json, args, results, load_at_start)
         print(f'figures: {args.json}')

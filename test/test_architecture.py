@@ -20,8 +20,10 @@ PACKAGES = (
     'ac_loop',
     'ac_analysis',
     'ac_bag',
+    'ac_batch',
     'ac_experiment',
     'ac_stack',
+    'ac_viz',
 )
 
 

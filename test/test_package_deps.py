@@ -7,6 +7,7 @@ rosdep key works in the venv and fails on a ROS 2 install.
 from __future__ import annotations
 
 import ast
+import importlib.metadata
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -20,6 +21,7 @@ ROSDEP_KEYS = {
     'ament_index_python': 'ament_index_python',
     'builtin_interfaces': 'builtin_interfaces',
     'diagnostic_msgs': 'diagnostic_msgs',
+    'geometry_msgs': 'geometry_msgs',
     'launch': 'launch',
     'launch_ros': 'launch_ros',
     'lz4': 'mcap-ros2-support',
@@ -36,9 +38,15 @@ ROSDEP_KEYS = {
     'std_msgs': 'std_msgs',
     'tqdm': 'python3-tqdm',
     'trajectory_msgs': 'trajectory_msgs',
+    'visualization_msgs': 'visualization_msgs',
     'yaml': 'python3-yaml',
     'zstandard': 'mcap-ros2-support',
 }
+
+
+# Imported modules rosdep has no key for (rosdistro's rosdep/*.yaml): pip-only, pinned in
+# requirements.txt, and named in a package.xml comment.
+PIP_ONLY = {'distributed', 'foxglove', 'optuna', 'pyarrow'}
 
 
 def installed_sources():
@@ -73,6 +81,7 @@ def test_every_run_time_import_has_its_rosdep_key_in_package_xml():
     for path in installed_sources():
         for module in third_party_imports(path):
             imported.setdefault(module, path.relative_to(REPO).as_posix())
+    imported = {m: where for m, where in imported.items() if m not in PIP_ONLY}
     unknown = {m: where for m, where in imported.items() if m not in ROSDEP_KEYS}
     assert not unknown, (
         f'imports without a known rosdep key (add it here and to package.xml): {unknown}'
@@ -85,3 +94,15 @@ def test_the_scan_sees_the_imports_it_must():
     # The scan reads lazy imports inside functions too (scipy, zstandard are imported so).
     seen = {m for path in installed_sources() for m in third_party_imports(path)}
     assert {'rclpy', 'numpy', 'scipy', 'yaml', 'tqdm', 'mcap', 'zstandard'} <= seen
+
+
+def test_pip_only_imports_are_pinned_and_named_in_package_xml():
+    requirements = (REPO / 'requirements.txt').read_text()
+    package_xml = (REPO / 'package.xml').read_text()
+    for module in PIP_ONLY:
+        # The distribution may be named otherwise (foxglove-sdk installs `foxglove`).
+        names = [module] + importlib.metadata.packages_distributions().get(module, [])
+        assert any(f'\n{name}==' in requirements for name in names), (
+            f'{module} is not pinned in requirements.txt'
+        )
+        assert module in package_xml, f'package.xml does not say where {module} comes from'
