@@ -41,12 +41,18 @@ from ac_experiment.experiments import (
     load_experiment,
     with_duration,
 )
-from ac_experiment.graph import NODE_MODULES, PLANT_PROCESS, STACK_PROCESS, GraphSpec, run_graph
+from ac_experiment.graph import (
+    NODE_MODULES,
+    OBSERVER_MODULES,
+    PLANT_PROCESS,
+    STACK_PROCESS,
+    GraphSpec,
+    run_graph,
+)
 from ac_experiment.outputs import OutputError, Outputs, prepare
 
-LOGGED_PROCESSES = tuple(NODE_MODULES) + (
-    STACK_PROCESS,
-    'ac_record',
+LOGGED_PROCESSES = (
+    tuple(NODE_MODULES) + (STACK_PROCESS, 'ac_record') + tuple(OBSERVER_MODULES)
 )  # run_graph writes logs/<run>/<process>.log
 
 PROGRESS = re.compile(r'simulated ([0-9.]+) s of ([0-9.]+) s')
@@ -176,7 +182,9 @@ def figure_files(experiment: Experiment) -> List[str]:
 def experiment_outputs(experiment: Experiment, out_dir: Path) -> Outputs:
     """What an earlier run of this experiment left in out_dir; nothing else there is touched."""
     outputs = Outputs(out_dir)
-    for name in ['metrics.json', 'report.md'] + figure_files(experiment):
+    figures = figure_files(experiment)
+    figures += [str(Path(f).with_suffix('.svg')) for f in figures]  # written beside each PNG
+    for name in ['metrics.json', 'report.md'] + figures:
         path = out_dir / name
         if path.resolve().is_relative_to(
             out_dir.resolve()

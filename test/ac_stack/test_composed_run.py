@@ -55,7 +55,12 @@ def test_the_run_was_one_stack_process_and_is_analysed(composed):
     assert all(v in (0, None) for v in metrics['missing'].values())
     assert metrics['regression']['identical'] and metrics['regression']['steps_compared'] == STATES
     logs = composed.parent / 'composed.log'
-    assert sorted(p.name for p in logs.iterdir()) == ['ac_record.log', 'ac_stack.log']
+    # One process for the three nodes, beside the recorder and the crane's view.
+    assert sorted(p.name for p in logs.iterdir()) == [
+        'ac_markers.log',
+        'ac_record.log',
+        'ac_stack.log',
+    ]
 
 
 def test_every_step_of_the_run_is_in_the_bag_once(composed):
