@@ -37,6 +37,7 @@ OBSERVER_MODULES = {
     'ac_foxglove': 'ac_viz.foxglove_node',
 }
 DEFAULT_OBSERVERS = ('ac_markers',)
+PEER_POLL_SEC = 0.2  # how often run_graph looks whether a loop node ended before the plant
 
 
 def graph_environment(
@@ -110,18 +111,22 @@ class GraphResult:
     log_dir: Path
     bag_dir: Optional[Path] = None
     timed_out: bool = False
+    peer_lost: bool = False  # a loop node ended before the plant: the run could not finish
 
     @property
     def ok(self) -> bool:
-        return not self.timed_out and all(code == 0 for code in self.exit_codes.values())
+        clean = all(code == 0 for code in self.exit_codes.values())
+        return not self.timed_out and not self.peer_lost and clean
 
     def describe_failure(self) -> str:
         bad = {k: v for k, v in self.exit_codes.items() if v != 0}
         msg = f'processes with a non-zero exit: {bad}' if bad else ''
         if self.timed_out:
             msg = 'the run timed out; ' + msg
+        if self.peer_lost:
+            msg = 'a node of the loop ended before the plant, which was then stopped; ' + msg
         tails = []
-        for name in bad:
+        for name in bad or self.exit_codes:
             log = self.log_dir / f'{name}.log'
             if log.exists():
                 tails.append(
@@ -153,6 +158,25 @@ def observer_command(spec: GraphSpec, name: str) -> List[str]:
     """An observer's command: its own arguments, then `-p` overrides and sim time."""
     cmd = node_command(name, None, {'use_sim_time': True, **spec.overrides.get(name, {})})
     return cmd[:3] + list(spec.observer_args.get(name, [])) + cmd[3:]
+
+
+def wait_for_the_plant(
+    plant: subprocess.Popen, peers: Sequence[subprocess.Popen], deadline: float
+) -> str:
+    """'finished' when the plant exits, 'peer lost' when a loop peer ends first, or 'timed out'.
+
+    Nothing restarts a peer here, so a lockstep plant would wait for it until the deadline.
+    """
+    while True:
+        try:
+            plant.wait(timeout=PEER_POLL_SEC)
+            return 'finished'
+        except subprocess.TimeoutExpired:
+            pass
+        if any(p.poll() is not None for p in peers):
+            return 'peer lost'
+        if time.monotonic() >= deadline:
+            return 'timed out'
 
 
 def _stop(proc: subprocess.Popen, timeout_sec: float = 15.0) -> Optional[int]:
@@ -211,10 +235,10 @@ def run_graph(
             for name in nodes:
                 start(name, node_command(name, spec.params_file, node_overrides(spec, name)))
         plant = procs[STACK_PROCESS if spec.composed else PLANT_PROCESS]
-        try:
-            plant.wait(timeout=spec.timeout_sec)
-        except subprocess.TimeoutExpired:
-            timed_out = True
+        peers = [procs[n] for n in nodes if n != PLANT_PROCESS and not spec.composed]
+        ended = wait_for_the_plant(plant, peers, t0 + spec.timeout_sec)
+        timed_out = ended == 'timed out'
+        peer_lost = ended == 'peer lost'
         wall = time.monotonic() - t0
         codes: Dict[str, Optional[int]] = {}
         for name in [n for n in procs if n != 'ac_record'] + (
@@ -228,4 +252,4 @@ def run_graph(
                 proc.wait()
         for log in logs:
             log.close()
-    return GraphResult(codes, wall, spec.log_dir, spec.bag_dir, timed_out)
+    return GraphResult(codes, wall, spec.log_dir, spec.bag_dir, timed_out, peer_lost)

@@ -91,3 +91,35 @@ def test_a_recorded_run_makes_the_plant_wait_for_the_recorder(tmp_path, bag):
         overrides={'ac_sim': {'wait_for_observers': 2}},
     )
     assert node_overrides(chosen, 'ac_sim') == {'wait_for_observers': 2}
+
+
+def _python(code: str):
+    import subprocess
+    import sys
+
+    return subprocess.Popen([sys.executable, '-c', code])
+
+
+@pytest.mark.parametrize(
+    'plant_code, peer_code, ended',
+    [
+        ('pass', 'import time; time.sleep(60)', 'finished'),
+        ('import time; time.sleep(60)', 'raise SystemExit(-11 % 256)', 'peer lost'),
+        ('import time; time.sleep(60)', 'import time; time.sleep(60)', 'timed out'),
+    ],
+)
+def test_the_wait_for_the_plant_ends_when_a_peer_is_lost(plant_code, peer_code, ended):
+    """A crashed controller ends the wait at once, instead of the lockstep plant's timeout."""
+    import time
+
+    from ac_experiment.graph import wait_for_the_plant
+
+    plant, peer = _python(plant_code), _python(peer_code)
+    try:
+        deadline = time.monotonic() + (3.0 if ended == 'timed out' else 50.0)
+        assert wait_for_the_plant(plant, [peer], deadline) == ended
+        assert time.monotonic() < deadline + 1.0
+    finally:
+        for proc in (plant, peer):
+            proc.kill()
+            proc.wait()
