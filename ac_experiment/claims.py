@@ -7,8 +7,11 @@ reported as FAIL with what was measured, never hidden.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, List, Mapping, Optional
+
+from ac_experiment.experiments import Sweep
 
 Metrics = Mapping[str, Any]  # one analysis entry: {'joints': [...], 'assumption_w': {...}, ...}
 
@@ -113,3 +116,127 @@ CHECKS: Dict[str, Callable[[Mapping[str, Any], Mapping[str, Metrics]], ClaimResu
 
 def evaluate(claims: List[Mapping[str, Any]], runs: Mapping[str, Metrics]) -> List[ClaimResult]:
     return [CHECKS[c['check']](c, runs) for c in claims]
+
+
+# A robustness sweep (`Sweep` of an experiment file): whether each controller kept its bound
+# at each level of each plant effect, judged on the true error as the analysis gives it.
+
+
+def bound_held(m: Optional[Metrics]) -> Optional[bool]:
+    """True if every |e_i|/ϑ_i < 1 over the complete run, False once any reached 1.
+
+    None without a verdict: no result, ϑ unknown, or a run cut short inside the bound.
+    """
+    if m is None:
+        return None
+    ratio = max_ratio(m)
+    if ratio is None:
+        return None
+    if ratio >= 1.0:
+        return False
+    return True if _complete(m) else None
+
+
+def _joint_values(joints: Optional[List[Mapping[str, Any]]], key: str) -> Optional[List[Any]]:
+    return None if joints is None else [j.get(key) for j in joints]
+
+
+def level_entry(level: str, label: str, run: str, m: Optional[Metrics]) -> Dict[str, Any]:
+    """One level of one controller: the verdict and the numbers the report shows."""
+    entry: Dict[str, Any] = {'level': level, 'label': label, 'run': run, 'held': bound_held(m)}
+    if m is None:
+        return entry
+    crossings = [c for c in _joint_values(m['joints'], 'first_bound_crossing_s') or [] if c]
+    tv = _total_variation(m)
+    entry.update(
+        ratio=_joint_values(m['joints'], 'max_bound_ratio'),
+        # The error the controller saw, where the analysis judged the true one beside it.
+        measured_ratio=_joint_values(m.get('measured_joints'), 'max_bound_ratio'),
+        error_source=m.get('error_source'),
+        left_bound_s=min(crossings) if crossings else None,
+        max_abs_u_Nm=_joint_values(m['joints'], 'max_abs_u_Nm'),
+        tv_u_Nm_per_s=tv,
+    )
+    return entry
+
+
+def first_broken(levels: List[Mapping[str, Any]]) -> Optional[Mapping[str, Any]]:
+    """The first level, in the sweep's order, whose bound broke (None if none did)."""
+    return next((e for e in levels if e['held'] is False), None)
+
+
+def _ratios_text(entry: Mapping[str, Any]) -> str:
+    ratio = entry.get('ratio') or []
+    text = 'max |e|/ϑ ' + ', '.join(
+        f'{name} {"n/a" if r is None else format(r, ".3f")}'
+        for name, r in zip(('main', 'aux'), ratio)
+    )
+    if entry.get('left_bound_s') is not None:
+        text += f', left at {entry["left_bound_s"]:.2f} s'
+    return text
+
+
+def sweep_text(levels: List[Mapping[str, Any]]) -> str:
+    """Where the bound held and where it first broke, in one line."""
+    broken = first_broken(levels)
+    unknown = [e['label'] for e in levels if e['held'] is None]
+    if broken is None:
+        judged = [e for e in levels if e['held']]
+        worst = max((max(e['ratio']) for e in judged), default=None)
+        text = (
+            f'held at every level, up to {judged[-1]["label"]} (max |e|/ϑ {worst:.3f})'
+            if judged
+            else 'no verdict'
+        )
+    else:
+        at = levels.index(broken)
+        before = [e['label'] for e in levels[:at] if e['held']]
+        text = (
+            f'held at {", ".join(before)}; breaks at {broken["label"]}'
+            if before
+            else f'broken already at {broken["label"]}'
+        )
+        text += f' ({_ratios_text(broken)})'
+        again = [e['label'] for e in levels[at + 1 :] if e['held']]
+        if again:
+            text += f'; held again at {", ".join(again)}'
+    if unknown:
+        text += f'; no verdict at {", ".join(unknown)}'
+    return text
+
+
+def effect_phrase(title: str) -> str:
+    """An effect's title up to its first comma or colon: 'Coulomb friction, …' → its name."""
+    return re.split(r'[,:]', title, maxsplit=1)[0].strip()
+
+
+def sweep_results(sweep: Sweep, runs: Mapping[str, Optional[Metrics]]) -> List[Dict[str, Any]]:
+    """Per effect and controller: the levels, the first broken one and a PASS/FAIL line.
+
+    `runs` maps the section's run names (`<controller>/<level>`) to their analysis entries
+    (None for a run without a result).  PASS means the bound held at every level of the
+    effect, the baseline included; FAIL names the first level where it broke.
+    """
+    results = []
+    for effect in sweep.effects:
+        for controller, label in sweep.controllers:
+            levels = [
+                level_entry(level, text, name, runs.get(name))
+                for level, text in sweep.effect_levels(effect)
+                for name in [sweep.run_name(controller, level)]
+            ]
+            broken = first_broken(levels)
+            results.append(
+                {
+                    'check': 'bound_sweep',
+                    'paper': f'{label} keeps every |e_i| < ϑ_i (true error) under '
+                    f'{effect.name.replace("_", " ")} at every level',
+                    'passed': all(e['held'] is True for e in levels),
+                    'measured': sweep_text(levels),
+                    'effect': effect.name,
+                    'controller': controller,
+                    'first_broken': None if broken is None else broken['label'],
+                    'levels': levels,
+                }
+            )
+    return results

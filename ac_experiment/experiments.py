@@ -4,6 +4,8 @@ An experiment names its runs; each run is the base params file with per-node par
 overrides.  `include` composes experiments (the `paper` experiment includes the three
 figure sets).  Every parameter is checked against the nodes' own specs before anything
 starts, so a typo fails at once with the parameter's name, not after minutes of running.
+A `sweep` (config/experiments/robustness.yaml) names controllers, a baseline and plant effects
+at levels, one run each; the report then judges the bound level by level.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import yaml
 
@@ -73,6 +75,40 @@ class Run:
         return dict(self.parameters.get('ac_controller', {}))
 
 
+@dataclass(frozen=True)
+class Effect:
+    """One plant effect of a sweep: its levels in increasing strength, (run suffix, label)."""
+
+    name: str
+    title: str
+    levels: Tuple[Tuple[str, str], ...]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """Controllers × (baseline + each effect's levels); run `<controller>/<level>` of each.
+
+    `guaranteed` is the controller whose guarantee the report judges, `fallback` the law
+    its safety layer hands control to near the bound (both among `controllers`).
+    """
+
+    controllers: Tuple[Tuple[str, str], ...]  # (run prefix, label)
+    baseline: Tuple[str, str]  # (run suffix, label): the plant without any effect
+    effects: Tuple[Effect, ...]
+    guaranteed: str
+    fallback: Optional[str] = None
+
+    def run_name(self, controller: str, level: str) -> str:
+        return f'{controller}/{level}'
+
+    def label(self, controller: str) -> str:
+        return dict(self.controllers)[controller]
+
+    def effect_levels(self, effect: Effect) -> Tuple[Tuple[str, str], ...]:
+        """The baseline, then the effect's levels: the x axis of the effect's figure."""
+        return (self.baseline,) + effect.levels
+
+
 @dataclass
 class Experiment:
     """Runs, claims and figures; those of included experiments come along, prefixed."""
@@ -83,6 +119,7 @@ class Experiment:
     claims: List[Dict[str, Any]] = field(default_factory=list)
     figures: List[Dict[str, Any]] = field(default_factory=list)
     sections: List['Experiment'] = field(default_factory=list)
+    sweep: Optional[Sweep] = None  # a robustness sweep over plant effects, if the file has one
 
 
 def experiments_dir() -> Path:
@@ -115,7 +152,15 @@ def load_experiment(
     if name in (_stack or []):
         raise ExperimentError(f'experiment includes itself: {" → ".join(stack)}')
     doc = _read_experiment(path)
-    unknown = set(doc) - {'description', 'params_file', 'runs', 'claims', 'figures', 'include'}
+    unknown = set(doc) - {
+        'description',
+        'params_file',
+        'runs',
+        'claims',
+        'figures',
+        'include',
+        'sweep',
+    }
     if unknown:
         raise ExperimentError(f'{path}: unknown keys {sorted(unknown)}')
     for key in ('include', 'runs', 'claims', 'figures'):
@@ -160,6 +205,14 @@ def load_experiment(
                     f'{path}: figure {fig!r}: needs kind comparison|assumption_w, a file '
                     f'and known runs (unknown: {missing})'
                 )
+        if doc.get('sweep') is not None:
+            section.sweep = _sweep(
+                path, doc['sweep'], {r.run_id.split('/', 1)[1] for r in section.runs}
+            )
+            section.figures += sweep_figures(section.sweep)
+        files = [fig['file'] for fig in section.figures]
+        if len(set(files)) != len(files):
+            raise ExperimentError(f'{path}: figure files repeat: {files}')
         exp.sections.append(section)
         exp.runs += section.runs
     if not exp.runs:
@@ -341,3 +394,74 @@ def _claim(path: Path, claim: Any, run_names: set) -> Dict[str, Any]:
     if unknown:
         raise ExperimentError(f'{path}: claim {check}: unknown runs {unknown}')
     return dict(claim)
+
+
+FALLBACK_FIGURE = 'fallback'  # the guaranteed law against its fall-back where the bound broke
+
+
+def _pairs(path: Path, what: str, value: Any) -> Tuple[Tuple[str, str], ...]:
+    """A mapping of names to labels, in file order, as (name, label) pairs."""
+    if not isinstance(value, dict) or not value:
+        raise ExperimentError(f'{path}: sweep {what} must map names to labels, got {value!r}')
+    return tuple((str(k), str(v)) for k, v in value.items())
+
+
+def _sweep(path: Path, doc: Any, run_names: set) -> Sweep:
+    """The file's `sweep`, with every run it names present among the file's runs."""
+    if not isinstance(doc, dict):
+        raise ExperimentError(f'{path}: sweep must be a mapping, got {doc!r}')
+    unknown = set(doc) - {'controllers', 'baseline', 'effects', 'guaranteed', 'fallback'}
+    if unknown:
+        raise ExperimentError(f'{path}: sweep: unknown keys {sorted(unknown)}')
+    controllers = _pairs(path, 'controllers', doc.get('controllers'))
+    baseline = _pairs(path, 'baseline', doc.get('baseline'))
+    if len(baseline) != 1:
+        raise ExperimentError(f'{path}: sweep baseline must be one run name: label')
+    effects = []
+    for entry in doc.get('effects') or []:
+        if not isinstance(entry, dict) or not entry.get('name'):
+            raise ExperimentError(f'{path}: sweep effect {entry!r}: needs a name and levels')
+        levels = _pairs(path, f'effect {entry["name"]!r} levels', entry.get('levels'))
+        effects.append(Effect(str(entry['name']), str(entry.get('title', entry['name'])), levels))
+    if not effects:
+        raise ExperimentError(f'{path}: sweep needs effects, each with levels')
+    names = [e.name for e in effects]
+    if len(set(names)) != len(names) or FALLBACK_FIGURE in names:
+        raise ExperimentError(
+            f'{path}: sweep effect names must be distinct and not {FALLBACK_FIGURE!r}: {names}'
+        )
+    keys = [c for c, _ in controllers]
+    for role in ('guaranteed', 'fallback'):
+        if doc.get(role) is not None and doc[role] not in keys:
+            raise ExperimentError(
+                f'{path}: sweep {role} {doc[role]!r} is not one of the controllers {keys}'
+            )
+    if doc.get('guaranteed') is None:
+        raise ExperimentError(f'{path}: sweep needs guaranteed: the controller judged')
+    sweep = Sweep(controllers, baseline[0], tuple(effects), doc['guaranteed'], doc.get('fallback'))
+    missing = sorted(
+        {
+            sweep.run_name(c, level)
+            for c in keys
+            for e in effects
+            for level, _ in sweep.effect_levels(e)
+        }
+        - run_names
+    )
+    if missing:
+        raise ExperimentError(f'{path}: sweep names runs the file does not have: {missing}')
+    return sweep
+
+
+def sweep_figures(sweep: Sweep) -> List[Dict[str, Any]]:
+    """One figure per effect (bound ratio against level), and the fall-back figure.
+
+    Each is a PNG with an SVG of the same name beside it, as the other figures are.
+    """
+    figures: List[Dict[str, Any]] = [
+        {'kind': 'sweep', 'effect': e.name, 'file': f'{e.name}.png', 'title': e.title}
+        for e in sweep.effects
+    ]
+    if sweep.fallback is not None:
+        figures.append({'kind': 'sweep_fallback', 'file': f'{FALLBACK_FIGURE}.png'})
+    return figures

@@ -99,6 +99,8 @@ def write_figures(section: Experiment, bags: Mapping[str, Path], out_dir: Path) 
     by_local = {r.run_id.split('/', 1)[1]: r for r in section.runs}
     written = []
     for fig in section.figures:
+        if fig['kind'] not in ('comparison', 'assumption_w'):
+            continue  # a sweep's figures are drawn from its metrics (robustness_report)
         runs = [by_local[name] for name in fig['runs'] if by_local[name].run_id in bags]
         if not runs:
             continue
@@ -142,6 +144,21 @@ def sections(experiment: Experiment) -> List[Experiment]:
     return out
 
 
+def sweep_lines(
+    section: Experiment,
+    metrics: Mapping[str, Mapping[str, Any]],
+    bags: Mapping[str, Path],
+    out_dir: Path,
+    summary: Dict[str, Any],
+) -> List[str]:
+    """A robustness sweep's part of the report, its results put in summary; figures written."""
+    from ac_experiment.robustness_report import sweep_report
+
+    lines, results = sweep_report(section, metrics, bags, out_dir)
+    summary[section.name] = results
+    return lines + ['## Every run', ''] + run_table(section.runs, metrics) + ['']
+
+
 def write_report(
     experiment: Experiment,
     metrics: Mapping[str, Mapping[str, Any]],
@@ -159,7 +176,12 @@ def write_report(
         '',
     ]
     summary: Dict[str, Any] = {}
+    swept = []
     for section in sections(experiment):
+        if section.sweep is not None:
+            lines += sweep_lines(section, metrics, bags, out_dir, summary)
+            swept += summary[section.name]
+            continue
         lines += [f'## {section.description}', '']
         lines += run_table(section.runs, metrics) + ['']
         results = section_claims(section, metrics)
@@ -177,9 +199,16 @@ def write_report(
         lines += (
             ['## Runs that failed', ''] + [f'- `{k}`: {v}' for k, v in failures.items()] + ['']
         )
-    total = [r for rs in summary.values() for r in rs]
+    total = [r for rs in summary.values() for r in rs if r['check'] != 'bound_sweep']
     passed = sum(1 for r in total if r['passed'])
-    lines.insert(4, f'**Claims: {passed} of {len(total)} PASS.**')
-    lines.insert(5, '')
+    head = [f'**Claims: {passed} of {len(total)} PASS.**', '']
+    if swept:
+        held = sum(1 for r in swept if r['passed'])
+        head = [
+            f'**The bound held at every level in {held} of {len(swept)} (effect, controller) '
+            'sweeps, judged on the true error.**',
+            '',
+        ] + (head if total else [])
+    lines[4:4] = head
     (out_dir / 'report.md').write_text('\n'.join(lines))
     return summary

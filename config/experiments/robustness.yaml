@@ -227,24 +227,28 @@ runs:
     parameters:
       ac_controller: {controller_type: pd_gravity}
       ac_sim: {actuator_time_constant: [0.1, 0.1]}
-figures:
-  - kind: comparison
-    runs: [adcbc/ideal, adcbc/friction_1pct, adcbc/friction_5pct, adcbc/friction_10pct]
-    file: friction.png
-    title: ADCBC under friction
-  - kind: comparison
-    runs: [adcbc/ideal, adcbc/payload_50pct, adcbc/payload_100pct, adcbc/payload_200pct]
-    file: payload.png
-    title: ADCBC under payload
-  - kind: comparison
-    runs: [adcbc/ideal, adcbc/delay_1ms, adcbc/delay_5ms, adcbc/delay_20ms]
-    file: delay.png
-    title: ADCBC under delay
-  - kind: comparison
-    runs: [adcbc/ideal, adcbc/noise_encoder16, adcbc/noise_coarse]
-    file: noise.png
-    title: ADCBC under noise
-  - kind: comparison
-    runs: [adcbc/ideal, adcbc/lag_10ms, adcbc/lag_50ms, adcbc/lag_100ms]
-    file: lag.png
-    title: ADCBC under lag
+# The sweep the report is built on: each controller at the baseline and at every level of each
+# effect (run <controller>/<level>).  The report judges the bound on the true error and names,
+# per effect, the first level where the guaranteed controller's bound breaks; one figure per
+# effect (<effect>.png, .svg) and one of the guaranteed law against its fall-back where it broke.
+sweep:
+  controllers: {adcbc: ADCBC, acbc: ACBC, pd_gravity: PD+gravity}
+  guaranteed: adcbc
+  fallback: pd_gravity   # the law GuardedLaw hands control to near the bound
+  baseline: {ideal: ideal}
+  effects:
+    - name: friction
+      title: Coulomb friction, share of the gravity torque at the start
+      levels: {friction_1pct: 1 %, friction_5pct: 5 %, friction_10pct: 10 %}
+    - name: payload
+      title: Payload landing at 30 s, share of the container mass m
+      levels: {payload_50pct: +50 %, payload_100pct: +100 %, payload_200pct: +200 %}
+    - name: delay
+      title: Measurement delay, unknown to the controller
+      levels: {delay_1ms: 1 ms, delay_5ms: 5 ms, delay_20ms: 20 ms}
+    - name: noise
+      title: 'Sensor noise: 16-bit encoder (σq 1e-4 rad, σv 1e-3 rad/s), coarse (σq 1e-3 rad, σv 1e-2 rad/s)'
+      levels: {noise_encoder16: 16-bit, noise_coarse: coarse}
+    - name: lag
+      title: Actuator lag, first-order time constant T
+      levels: {lag_10ms: 10 ms, lag_50ms: 50 ms, lag_100ms: 100 ms}
