@@ -61,9 +61,9 @@ setup(
             'ac_experiment = ac_experiment.experiment_cli:main',
             'ac_certify = ac_experiment.certify_cli:main',
             'ac_tune = ac_experiment.tune_cli:main',
-            'ac_markers = ac_viz.markers_node:main',
+            'ac_markers = ac_stack.programs:ac_markers',
             'ac_animate = ac_viz.animate:main',
-            'ac_foxglove = ac_viz.foxglove_node:main',
+            'ac_foxglove = ac_stack.programs:ac_foxglove',
         ],
     },
 )

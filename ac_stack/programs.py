@@ -21,6 +21,8 @@ NODE_PROGRAMS = {
     'ac_stack': 'ac_stack.stack_node',
     'ac_record': 'ac_bag.record_node',
     'ac_replay': 'ac_bag.replay_node',
+    'ac_markers': 'ac_viz.markers_node',
+    'ac_foxglove': 'ac_viz.foxglove_node',
 }
 
 
@@ -52,3 +54,11 @@ def ac_record() -> int:
 
 def ac_replay() -> int:
     return run_program('ac_replay')
+
+
+def ac_markers() -> int:
+    return run_program('ac_markers')
+
+
+def ac_foxglove() -> int:
+    return run_program('ac_foxglove')

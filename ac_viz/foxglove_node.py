@@ -1,29 +1,46 @@
 """`ac_foxglove`: the stack's topics, live, to the Foxglove app over its WebSocket protocol.
 
-    ac_foxglove [--host 127.0.0.1] [--port 8765] [TOPIC ...] [--ros-args ...]
+    ac_foxglove [--host 127.0.0.1] [--port 8765] [--max-rate-hz 30] [TOPIC ...] [--ros-args ...]
 
 A Foxglove WebSocket server (the `foxglove-sdk` package) advertises one channel per topic
 as its publishers appear, with the ros2msg schema and CDR bytes a bag holds
 (`ac_bag.msgdef`), so the layout `config/foxglove/ac_adcbc.json` works live and on a bag.
 The bytes are taken raw from DDS and handed on undecoded.  It listens on 127.0.0.1 unless
 `--host` says otherwise; default topics: the stack's and /ac/crane_markers.
+
+The live view is decimated: of the per-step topics (/joint_states, /ac/reference,
+/ac/effort_command, /ac/controller_state, /ac/plant_truth) it streams the states the
+markers draw, every round(1/(max_rate_hz·dt)) steps of simulated time and the last
+(`--max-rate-hz 0`: every message); /clock, /diagnostics, /ac/plant_info and
+/ac/crane_markers go in full.  The samples are taken in a batch every DRAIN_SEC of wall
+time, not one by one.  A bag still holds every step.
 """
 
 from __future__ import annotations
 
+if __name__ == '__main__':  # `python -m`: a signal while the imports load only sets the flag
+    from ac_common.stop_flag import STOP as _EARLY_STOP
+
+    _EARLY_STOP.install()
+
 import argparse
 import sys
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import foxglove
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from ac_bag.msgdef import DefinitionNotFound, message_class, message_definition
-from ac_common.ros import StartupError, run_node
+from ac_common.interface import CLOCK_TOPIC, PLANT_INFO_TOPIC, STEP_TOPICS
+from ac_common.ros import PLANT_INFO_QOS, StartupError, plant_info_from, run_node
+from ac_common.stop_flag import exit_now
+from ac_viz.crane_geometry import period_steps
+from ac_viz.frame_schedule import is_due, stamp_of
 from ac_viz.topics import VIEW_TOPICS
 
 NODE_NAME = 'ac_foxglove'
@@ -31,6 +48,10 @@ DEFAULT_HOST = '127.0.0.1'
 DEFAULT_PORT = 8765
 GRAPH_POLL_SEC = 0.25
 LIVE_DEPTH = 10000  # a viewer that subscribes late still gets the run from its start
+DEFAULT_MAX_RATE_HZ = 30.0
+DRAIN_SEC = 0.02  # the bridged samples are taken in a batch this often (wall time)
+# Stamped once per step: streamed at most max_rate_hz of simulated time.
+DECIMATED_TOPICS = tuple(t for t in STEP_TOPICS if t != CLOCK_TOPIC)
 
 
 def live_qos(offers) -> QoSProfile:
@@ -48,12 +69,32 @@ def live_qos(offers) -> QoSProfile:
 class FoxgloveBridge(Node):
     """DDS topics in (raw), Foxglove channels out (ros2msg schema, CDR)."""
 
-    def __init__(self, host: str, port: int, topics: Sequence[str], **kwargs):
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        topics: Sequence[str],
+        max_rate_hz: float = DEFAULT_MAX_RATE_HZ,
+        **kwargs,
+    ):
         super().__init__(NODE_NAME, **kwargs)
         self.wanted = list(topics)
+        self.max_rate_hz = max_rate_hz
         self.channels: Dict[str, foxglove.Channel] = {}
         self.forwarded: Dict[str, int] = {}
-        self._subs: List[object] = []
+        self.timeline: Optional[Tuple[int, int, int]] = None  # dt, period [steps], final
+        # The bridged topics live on a node no executor spins: `_drain` takes them.
+        self._inputs = Node(
+            f'{NODE_NAME}_inputs',
+            context=self.context,
+            start_parameter_services=False,
+            enable_rosout=False,
+        )
+        self._subs: List[Tuple[object, Callable[[bytes], None]]] = []
+        if max_rate_hz > 0.0:
+            self._info_sub = self.create_subscription(
+                DiagnosticArray, PLANT_INFO_TOPIC, self._on_plant_info, PLANT_INFO_QOS
+            )
         try:
             self.server = foxglove.start_server(name='ac_adcbc', host=host, port=port)
         except Exception as exc:  # the SDK raises its own error types for a refused bind
@@ -65,6 +106,36 @@ class FoxgloveBridge(Node):
         self._poll_graph()
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # sim time stands still before a run
         self.create_timer(GRAPH_POLL_SEC, self._poll_graph, clock=steady)
+
+    def _on_plant_info(self, msg: DiagnosticArray) -> None:
+        try:
+            info = plant_info_from(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f'ignoring the plant info: {exc}')
+            return
+        period = period_steps(self.max_rate_hz, info.dt_ns)
+        self.timeline = (info.dt_ns, period, info.final_ns)
+        self.get_logger().info(
+            f'per-step topics streamed every {period} steps of {info.dt_ns} ns and the last'
+        )
+
+    def passes(self, data: bytes) -> bool:
+        """Whether a per-step sample is streamed (every one until the timeline is known)."""
+        stamp = stamp_of(data)
+        return self.timeline is None or stamp is None or is_due(stamp, *self.timeline)
+
+    def spin_slice(self, executor, timeout_sec: float) -> None:
+        """`run_node`'s loop: the bridged samples in a batch, then timers and plant info."""
+        self._drain()
+        executor.spin_once(timeout_sec=min(timeout_sec, DRAIN_SEC))
+
+    def _drain(self) -> None:
+        for sub, forward in self._subs:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                forward(taken[0])
 
     def _poll_graph(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -87,18 +158,30 @@ class FoxgloveBridge(Node):
         self.channels[topic] = channel
         self.forwarded[topic] = 0
         log, forwarded = channel.log, self.forwarded
+        decimated = self.max_rate_hz > 0.0 and topic in DECIMATED_TOPICS
+        passes = self.passes
 
         def on_message(data: bytes) -> None:
+            if decimated and not passes(data):
+                return
             log(data, log_time=time.time_ns())
             forwarded[topic] += 1
 
-        self._subs.append(
-            self.create_subscription(msg_type, topic, on_message, live_qos(offers), raw=True)
-        )
+        qos = live_qos(offers)
+        sub = self._inputs.create_subscription(msg_type, topic, _ignore, qos, raw=True)
+        self._subs.append((sub, on_message))
         self.get_logger().info(f'streaming {topic} [{type_name}]')
 
     def finish(self, timeout_sec: float = 0.0) -> None:
         self.server.stop()
+
+    def destroy_node(self) -> None:
+        self._inputs.destroy_node()
+        super().destroy_node()
+
+
+def _ignore(_data: bytes) -> None:
+    """The bridged subscriptions' callback: no executor calls it (`FoxgloveBridge._drain`)."""
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
@@ -112,7 +195,17 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument(
         '--port', type=int, default=DEFAULT_PORT, help='TCP port (default 8765; 0: any free)'
     )
-    return parser.parse_args(list(argv))
+    parser.add_argument(
+        '--max-rate-hz',
+        type=float,
+        default=DEFAULT_MAX_RATE_HZ,
+        help='per-step topics streamed at most this often in simulated time (default 30; '
+        '0: every message)',
+    )
+    opts = parser.parse_args(list(argv))
+    if not opts.max_rate_hz >= 0.0:  # also refuses NaN
+        parser.error(f'--max-rate-hz must be >= 0, not {opts.max_rate_hz!r}')
+    return opts
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
@@ -124,8 +217,8 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         return 2
     opts = parse_args(own)
     topics = opts.topics or list(VIEW_TOPICS)
-    return run_node(lambda: FoxgloveBridge(opts.host, opts.port, topics), argv)
+    return run_node(lambda: FoxgloveBridge(opts.host, opts.port, topics, opts.max_rate_hz), argv)
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    exit_now(main())

@@ -9,10 +9,26 @@ has gone quiet, draws it with what is known.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
 from typing import Dict, Generic, List, Optional, Sequence, TypeVar
 
 T = TypeVar('T')
+
+
+def stamp_of(data: bytes) -> Optional[int]:
+    """The stamp [ns] of a CDR message whose first field is a Header or a Time, or None."""
+    if len(data) < 12:
+        return None
+    fmt = '<iI' if data[1] & 1 else '>iI'  # the encapsulation says little or big endian
+    sec, nanosec = struct.unpack_from(fmt, data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def is_due(stamp_ns: int, dt_ns: int, period: int, final_ns: Optional[int]) -> bool:
+    """Whether t = `stamp_ns` is a frame's: every `period`-th step, and the last state."""
+    step, rest = divmod(stamp_ns, dt_ns)
+    return stamp_ns == final_ns or (rest == 0 and step % period == 0)
 
 
 @dataclass
@@ -40,8 +56,7 @@ class FrameSchedule(Generic[T]):
             return False
         if self.pending is not None and stamp_ns <= self.pending.stamp_ns:
             return False
-        step, rest = divmod(stamp_ns, self.dt_ns)
-        return stamp_ns == self.final_ns or (rest == 0 and step % self.period == 0)
+        return is_due(stamp_ns, self.dt_ns, self.period, self.final_ns)
 
     def on_state(self, stamp_ns: int, state: T) -> List[Pending[T]]:
         """A new state: the frames to draw now (a pending one that waited a whole period)."""

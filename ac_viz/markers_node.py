@@ -7,13 +7,20 @@ and the band of auxiliary boom angles allowed by ±ϑ2 (green inside, red outsid
 frame goes out every round(1/(rate_hz·dt)) steps of simulated time and at the last
 state (`frame_schedule`); the inputs are taken as raw bytes and decoded only for a frame,
 so the node costs the loop next to nothing, and nothing in the loop waits on it.
+The inputs are not spun one sample at a time: every DRAIN_SEC of wall time the node takes
+all that has arrived (`spin_slice`), so the process wakes 50 times a second, not once per
+sample.
 """
 
 from __future__ import annotations
 
+if __name__ == '__main__':  # `python -m`: a signal while the imports load only sets the flag
+    from ac_common.stop_flag import STOP as _EARLY_STOP
+
+    _EARLY_STOP.install()
+
 import collections
 import math
-import struct
 import time
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
@@ -51,8 +58,9 @@ from ac_common.ros import (
     with_sim_time_default,
 )
 from ac_common.stamps import ns_to_stamp
+from ac_common.stop_flag import exit_now
 from ac_viz.crane_geometry import CraneScene, crane_scene, period_steps
-from ac_viz.frame_schedule import FrameSchedule
+from ac_viz.frame_schedule import FrameSchedule, stamp_of
 from ac_viz.parameters import MARKER_SPECS, marker_parameters
 from ac_viz.topics import CRANE_MARKERS_TOPIC
 
@@ -76,6 +84,10 @@ INPUT_QOS = QoSProfile(
 AWAITED_INPUTS = ('reference', 'controller_state', 'truth')  # a frame waits for their stamp
 QUIET_SEC = 0.2  # a frame waiting this long (wall time) for its controller state is drawn
 FLUSH_CHECK_SEC = 0.1
+DRAIN_SEC = 0.02  # the inputs are taken in a batch this often (wall time)
+# A due state waits this long (wall time) for inputs that do not move: a late node matches
+# the loop's topics one by one, up to ~3.5 s apart on a loaded machine.
+INPUT_STALL_SEC = 4.0
 # Held per input topic: a late node takes the history in bursts, topic by topic.
 HELD_STAMPS = 4096
 
@@ -90,15 +102,6 @@ COLOURS = {
 }
 BOOM_WIDTHS = {'main_boom': 0.35, 'aux_boom': 0.25, 'reference': 0.2}  # [m]
 CONTAINER_DEPTH = 1.0  # [m] along y
-
-
-def stamp_of(data: bytes) -> Optional[int]:
-    """The header stamp [ns] of a CDR message whose first field is a Header, or None."""
-    if len(data) < 12:
-        return None
-    fmt = '<iI' if data[1] & 1 else '>iI'  # the encapsulation says little or big endian
-    sec, nanosec = struct.unpack_from(fmt, data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def _hold(held: 'collections.OrderedDict[int, bytes]', stamp: Optional[int], data: bytes) -> None:
@@ -116,6 +119,10 @@ def _at_or_before(held: Dict[int, bytes], stamp_ns: int) -> Optional[bytes]:
         return held[stamp_ns]
     older = [s for s in held if s <= stamp_ns]
     return held[max(older)] if older else None
+
+
+def _ignore(_data: bytes) -> None:
+    """The drained subscriptions' callback: no executor calls it (`MarkersNode._drain`)."""
 
 
 def status_values(msg: DiagnosticArray, name: str) -> Dict[str, str]:
@@ -210,19 +217,25 @@ class MarkersNode(Node):
         self._unscheduled: Optional[Tuple[int, bytes]] = None  # a state before dt was known
         self._last_input = time.monotonic()
         self._pub = stream_publisher(self, MarkerArray, CRANE_MARKERS_TOPIC, MARKERS_QOS)
+        # The per-step inputs live on a node no executor spins: `_drain` takes them.
+        self._inputs = Node(
+            f'{NODE_NAME}_inputs',
+            context=self.context,
+            start_parameter_services=False,
+            enable_rosout=False,
+        )
+        self._waiting_states: 'collections.deque[bytes]' = collections.deque()
+        self._horizon = (-1, time.monotonic())  # inputs' common newest stamp, since when
+        self._drained = [  # inputs first: a state is drawn once they reach its stamp
+            (self._inputs.create_subscription(t, topic, _ignore, INPUT_QOS, raw=True), take)
+            for t, topic, take in (
+                (JointTrajectory, REFERENCE_TOPIC, self._on_reference),
+                (DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller),
+                (DiagnosticArray, PLANT_TRUTH_TOPIC, self._on_truth),
+                (JointState, JOINT_STATES_TOPIC, self._take_state),
+            )
+        ]
         self._subs = [
-            self.create_subscription(
-                JointState, JOINT_STATES_TOPIC, self._on_state, INPUT_QOS, raw=True
-            ),
-            self.create_subscription(
-                JointTrajectory, REFERENCE_TOPIC, self._on_reference, INPUT_QOS, raw=True
-            ),
-            self.create_subscription(
-                DiagnosticArray, CONTROLLER_STATE_TOPIC, self._on_controller, INPUT_QOS, raw=True
-            ),
-            self.create_subscription(
-                DiagnosticArray, PLANT_TRUTH_TOPIC, self._on_truth, INPUT_QOS, raw=True
-            ),
             self.create_subscription(
                 DiagnosticArray, PLANT_INFO_TOPIC, self._on_plant_info, PLANT_INFO_QOS
             ),
@@ -231,6 +244,48 @@ class MarkersNode(Node):
         self.create_timer(FLUSH_CHECK_SEC, self._flush_if_quiet, clock=steady)
 
     # --- inputs -----------------------------------------------------------------------------
+
+    def spin_slice(self, executor, timeout_sec: float) -> None:
+        """`run_node`'s loop: the inputs in a batch, then the timers and the plant info."""
+        self._drain()
+        executor.spin_once(timeout_sec=min(timeout_sec, DRAIN_SEC))
+
+    def _drain(self) -> None:
+        for sub, take in self._drained:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                take(taken[0])
+        self._feed_states(quiet=False)
+
+    def _take_state(self, data: bytes) -> None:
+        self._last_input = time.monotonic()
+        self._waiting_states.append(data)
+
+    def _feed_states(self, quiet: bool) -> None:
+        """States whose inputs have all reached their stamp, or every one once they stall.
+
+        A batch may hold several due states: fed at once, all but the last would be drawn
+        before their controller state had been taken.  When the inputs have not moved for
+        INPUT_STALL_SEC (an input that never comes), the states go on to the schedule,
+        which draws them with what is known.
+        """
+        newest = self.schedule.newest
+        horizon = min((newest.get(name, -1) for name in AWAITED_INPUTS), default=-1)
+        now = time.monotonic()
+        if horizon != self._horizon[0]:
+            self._horizon = (horizon, now)
+        stalled = now - self._horizon[1] > INPUT_STALL_SEC
+        while self._waiting_states:
+            stamp = stamp_of(self._waiting_states[0])
+            early = stamp is not None and stamp > horizon and self._is_due(stamp)
+            if early and not (quiet or stalled):
+                return
+            self._on_state(self._waiting_states.popleft())
+
+    def _is_due(self, stamp: int) -> bool:
+        return self.schedule.dt_ns is None or self.schedule.due(stamp)
 
     def _on_plant_info(self, msg: DiagnosticArray) -> None:
         try:
@@ -287,13 +342,22 @@ class MarkersNode(Node):
             self._draw(self.schedule.on_input('truth', stamp))
 
     def _flush_if_quiet(self) -> None:
-        if self.schedule.pending is not None and time.monotonic() - self._last_input > QUIET_SEC:
+        if time.monotonic() - self._last_input <= QUIET_SEC:
+            return
+        self._feed_states(quiet=True)
+        if self.schedule.pending is not None:
             self._draw(self.schedule.flush())
 
     def finish(self, timeout_sec: float = 0.0) -> None:
-        """At exit: the frame still waiting (the last state's) goes out."""
+        """At exit: the frames still waiting (the last state's) go out."""
         if self.context.ok():
+            self._drain()
+            self._feed_states(quiet=True)
             self._draw(self.schedule.flush())
+
+    def destroy_node(self) -> None:
+        self._inputs.destroy_node()
+        super().destroy_node()
 
     # --- a frame ----------------------------------------------------------------------------
 
@@ -386,4 +450,4 @@ def main(args=None) -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    exit_now(main())

@@ -26,6 +26,10 @@
    from 1 to 2 Dask workers on the same chunks, and Dask's overhead (a LocalCluster of
    one worker per core) against the same chunks run in process one after another, each
    over every core.  Goals: ≤ 10 s, ≥ 1.8×, ≤ 10 %.
+8. live: `ac_stack` alone, with `ac_markers` beside it, and with `ac_markers`,
+   `ac_foxglove` and a WebSocket client subscribed to every channel: µs per step (the
+   median of 3 alternating runs each), the ratios to the stack alone, and the observers'
+   CPU time per step (less at the mercy of the machine's other load).  Goals: ≤ 1.10.
 Targets: the law as the node runs it ≤ 3 µs, offline ≤ 0.1 s, three processes ≤ 1.2 ×
 ping-pong per step (60 s in ≤ 20 s), nodes in one process and composed ≤ 150 µs per step
 (60 s in ≤ 9 s), recorder
@@ -52,7 +56,7 @@ import tempfile
 import time
 import timeit
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Tuple
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -210,12 +214,39 @@ def _watch_live_view(port_log: Path, stop) -> None:
                 ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
 
 
-def live_view_slowdown(seconds: float = 5.0) -> Dict[str, float]:
-    """µs per lockstep step of `ac_stack` alone, then with the live view on, and the ratio.
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (/proc/<pid>/stat)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
-    Live: `ac_markers` and `ac_foxglove` as processes beside the stack (which waits for
-    the live view to be matched) and a WebSocket client subscribed to every channel.
-    Goal: ≤ 1.10 (live viewing slows the loop by at most 10 %).
+
+MATCH_HOLD_SEC = 8.0  # discovery of a new peer takes up to ~3.5 s here
+
+
+def _wait_for_nodes(names, deadline_sec: float) -> None:
+    """Until every node of `names` is in the ROS graph, or the deadline."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node('bench_graph_watch', context=context)
+        deadline = time.monotonic() + deadline_sec
+        while not set(names) <= set(node.get_node_names()) and time.monotonic() < deadline:
+            time.sleep(0.05)  # the graph cache fills from DDS discovery meanwhile
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def _stack_with_observers_us(seconds: float, observers, client: bool) -> Tuple[float, float]:
+    """µs per lockstep step of `ac_stack` beside these observers; their CPU µs per step.
+
+    The stack starts once the observers' nodes are in the graph, then holds its start
+    until the live view matches (it subscribes to every per-step topic), or for
+    MATCH_HOLD_SEC when `ac_markers` is alone (which does not count as an observer), long
+    enough for it to match; with `client`, a WebSocket client is subscribed to every
+    channel the live view advertises.
     """
     import threading
 
@@ -223,44 +254,79 @@ def live_view_slowdown(seconds: float = 5.0) -> Dict[str, float]:
 
     env = graph_environment()
     timeout = 120 + 10 * seconds
-    plain = subprocess.run(
-        stack_command(overrides={'ac_sim': {'duration': seconds}}),
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
+    command = stack_command(
+        overrides={'ac_sim': {'duration': seconds, 'observer_wait_timeout': MATCH_HOLD_SEC}},
+        wait_for_observers=1 if observers else 0,
     )
+    if not observers:
+        done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout)
+        return _stack_timing_us(done), 0.0
     with tempfile.TemporaryDirectory() as tmp:
-        log = Path(tmp) / 'ac_foxglove.log'
         spec = GraphSpec(observer_args={'ac_foxglove': ['--port', '0']})
-        observers = [
+        logs = [open(Path(tmp) / f'{name}.log', 'w') for name in observers]
+        procs = [
             subprocess.Popen(
-                observer_command(spec, name),
-                env=env,
-                stdout=open(Path(tmp) / f'{name}.log', 'w'),
-                stderr=subprocess.STDOUT,
+                observer_command(spec, name), env=env, stdout=log, stderr=subprocess.STDOUT
             )
-            for name in ('ac_markers', 'ac_foxglove')
+            for name, log in zip(observers, logs)
         ]
         stop = threading.Event()
-        client = threading.Thread(target=_watch_live_view, args=(log, stop), daemon=True)
-        client.start()
+        watcher = threading.Thread(
+            target=_watch_live_view, args=(Path(tmp) / 'ac_foxglove.log', stop), daemon=True
+        )
+        if client:
+            watcher.start()
         try:
-            live = subprocess.run(
-                stack_command(overrides={'ac_sim': {'duration': seconds}}, wait_for_observers=1),
-                env=env,
-                capture_output=True,
-                text=True,
-                timeout=timeout,
+            _wait_for_nodes(list(observers), deadline_sec=60.0)
+            started = [_cpu_seconds(p.pid) for p in procs]
+            done = subprocess.run(
+                command, env=env, capture_output=True, text=True, timeout=timeout
             )
+            cpu = sum(_cpu_seconds(p.pid) - c for p, c in zip(procs, started))
         finally:
             stop.set()
-            client.join(timeout=10)
-            for p in observers:
+            if client:
+                watcher.join(timeout=10)
+            for p in procs:
                 p.send_signal(signal.SIGINT)
                 p.wait(timeout=30)
-    plain_us, live_us = _stack_timing_us(plain), _stack_timing_us(live)
-    return {'plain_us': plain_us, 'live_us': live_us, 'ratio': live_us / plain_us}
+            for log in logs:
+                log.close()
+    steps = int(STACK_TIMING.findall(done.stdout + done.stderr)[-1][0])
+    return _stack_timing_us(done), cpu / steps * 1e6
+
+
+# (key, observer processes, WebSocket client) of each live-view condition.
+LIVE_CONDITIONS = (
+    ('plain', (), False),
+    ('markers', ('ac_markers',), False),
+    ('live', ('ac_markers', 'ac_foxglove'), True),
+)
+
+
+def live_view_slowdown(seconds: float = 5.0, repeats: int = 3) -> Dict[str, float]:
+    """µs per lockstep step of `ac_stack` alone, with `ac_markers`, and with the live view.
+
+    Live: `ac_markers` and `ac_foxglove` as processes beside the stack (which waits for
+    an observer to be matched) and a WebSocket client subscribed to every channel.  The
+    conditions alternate, `repeats` times each; the figure of each is its median.  The
+    observers' CPU time per step is less at the mercy of the machine's other load.
+    Goals: ≤ 1.10 each (live viewing slows the loop by at most 10 %).
+    """
+    runs: Dict[str, list] = {key: [] for key, _o, _c in LIVE_CONDITIONS}
+    cpu: Dict[str, list] = {key: [] for key, _o, _c in LIVE_CONDITIONS}
+    for _ in range(repeats):
+        for key, observers, client in LIVE_CONDITIONS:
+            step_us, cpu_us = _stack_with_observers_us(seconds, observers, client)
+            runs[key].append(step_us)
+            cpu[key].append(cpu_us)
+    figures: Dict[str, Any] = {f'{key}_us': sorted(v)[len(v) // 2] for key, v in runs.items()}
+    for key in ('markers', 'live'):
+        figures[f'{key}_observer_cpu_us'] = sorted(cpu[key])[len(cpu[key]) // 2]
+    figures.update({f'{key}_runs_us': v for key, v in runs.items()})
+    figures['markers_ratio'] = figures['markers_us'] / figures['plain_us']
+    figures['ratio'] = figures['live_us'] / figures['plain_us']
+    return figures
 
 
 def make_executor_for(context):
@@ -662,6 +728,8 @@ TARGETS = {
     'batch_1000x60s_s': (None, 10.0),
     'batch_speedup_1_to_2_workers': (1.8, None),
     'batch_dask_overhead_percent': (None, 10.0),
+    'live_markers_ratio': (None, 1.10),
+    'live_view_ratio': (None, 1.10),
 }
 
 
@@ -871,7 +939,21 @@ def write_json(path: Path, args, results: Dict[str, Any], load_at_start: Dict[st
     path.write_text(json.dumps(document, indent=2, ensure_ascii=False) + '\n')
 
 
+def print_live(graph_seconds: float, results: Dict[str, Any]) -> None:
+    live = live_view_slowdown(graph_seconds)
+    results.update({f'live_{k}': v for k, v in live.items()})
+    results['live_view_ratio'] = results.pop('live_ratio')
+    print(
+        f'ac_stack alone / + ac_markers / + ac_markers, ac_foxglove and a client: '
+        f"{live['plain_us']:.0f} / {live['markers_us']:.0f} / {live['live_us']:.0f} µs per step"
+        f"  (×{live['markers_ratio']:.2f}, ×{live['ratio']:.2f}; targets ≤ 1.10); the "
+        f"observers' CPU {live['markers_observer_cpu_us']:.0f} / "
+        f"{live['live_observer_cpu_us']:.0f} µs per step"
+    )
+
+
 FIGURES = ('law', 'offline', 'graph', 'composed', 'recorder', 'realtime', 'replay', 'batch')
+FIGURES += ('live',)
 
 
 def main() -> None:
@@ -905,6 +987,8 @@ def main() -> None:
     print_transport(figures, results)
     if 'batch' in figures:
         print_batch(results)
+    if 'live' in figures:
+        print_live(args.graph_seconds, results)
     if args.json is not None:
         write_json(args.json, args, results, load_at_start)
         print(f'figures: {args.json}')

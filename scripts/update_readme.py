@@ -349,7 +349,56 @@ def _replay(b: Dict[str, Any]) -> Optional[str]:
     )
 
 
+def _batch(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'batch_1000x60s_s' not in f:
+        return None
+    return '\n'.join(
+        [
+            _row(
+                '`ac_batch`: 1000 scenarios × 60 s at 1 kHz',
+                f"{f['batch_1000x60s_s']:.1f} s wall "
+                f"({f['batch_ms_per_scenario_one_thread']:.1f} ms per scenario on one thread)",
+                _target(b, 'batch_1000x60s_s', ' s'),
+            ),
+            _row(
+                '`ac_batch`: 1 → 2 Dask workers',
+                f"{f['batch_speedup_1_to_2_workers']:.2f}× ({f['batch_dask_1_worker_s']:.1f} s → "
+                f"{f['batch_dask_2_workers_s']:.1f} s)",
+                _target(b, 'batch_speedup_1_to_2_workers', '×'),
+            ),
+            _row(
+                '`ac_batch`: Dask against the same chunks in process',
+                f"{f['batch_dask_overhead_percent']:+.1f} %",
+                _target(b, 'batch_dask_overhead_percent', ' %'),
+            ),
+        ]
+    )
+
+
+def _live(b: Dict[str, Any]) -> Optional[str]:
+    f = b['figures']
+    if 'live_view_ratio' not in f:
+        return None
+    return '\n'.join(
+        [
+            _row(
+                'lockstep `ac_stack` with `ac_markers` beside it',
+                f"{f['live_markers_us']:.0f} µs per step against {f['live_plain_us']:.0f} alone "
+                f"(×{f['live_markers_ratio']:.2f})",
+                _target(b, 'live_markers_ratio', '×'),
+            ),
+            _row(
+                '… and the live view (`ac_foxglove` and a client)',
+                f"{f['live_live_us']:.0f} µs per step (×{f['live_view_ratio']:.2f})",
+                _target(b, 'live_view_ratio', '×'),
+            ),
+        ]
+    )
+
+
 SPEED_ROWS = (_law, _offline, _graph, _composed, _recorder, _realtime, _realtime_1khz, _replay)
+SPEED_ROWS += (_batch, _live)
 
 
 def speed_section(bench: Dict[str, Any]) -> str:

@@ -54,6 +54,8 @@ def program_arguments(name: str, tmp_path: Path) -> list:
         bag.mkdir()
         shutil.copy(rosbag2_samples() / 'only_topics.mcap', bag)
         args = [str(bag)]
+    if name == 'ac_foxglove':  # any free port: tests run side by side
+        args = ['--port', '0']
     return args + ['--ros-args', '-p', 'use_sim_time:=true']
 
 

@@ -1,4 +1,8 @@
-"""The live view: a WebSocket client subscribed during a run gets what the bag holds."""
+"""The live view: a WebSocket client subscribed during a run gets what the bag holds.
+
+The per-step topics are streamed decimated, at the markers' stamps: every
+round(1/(30·dt)) steps of simulated time and the last state.
+"""
 
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ from ac_common.interface import JOINT_STATES_TOPIC, STACK_TOPICS, STEP_TOPICS
 from ac_common.ros import LOOP_QOS
 from ac_common.stamps import stamp_to_ns
 from ac_experiment.graph import GraphSpec, run_graph
+from ac_viz.foxglove_node import parse_args
 from ac_viz.topics import CRANE_MARKERS_TOPIC, VIEW_TOPICS
 
 pytestmark = pytest.mark.ros
@@ -28,6 +33,8 @@ REPO = Path(__file__).resolve().parents[2]
 SUBPROTOCOL = 'foxglove.sdk.v1'  # what foxglove-sdk's server speaks (v1 protocol)
 MESSAGE_DATA = 0x01  # binary opcode of a message (protocol v1)
 WANTED = (JOINT_STATES_TOPIC, CRANE_MARKERS_TOPIC)
+DURATION = 0.5  # [s] of simulated time: 501 states at dt = 1 ms
+DT_NS = 1_000_000
 
 
 class Client:
@@ -97,7 +104,11 @@ def test_a_websocket_client_gets_the_run_as_the_bag_holds_it(ros_context, tmp_pa
     spec = GraphSpec(
         params_file=REPO / 'config' / 'sec52.yaml',
         overrides={
-            'ac_sim': {'duration': 0.5, 'wait_for_observers': 3, 'observer_wait_timeout': 120.0}
+            'ac_sim': {
+                'duration': DURATION,
+                'wait_for_observers': 3,
+                'observer_wait_timeout': 120.0,
+            }
         },
         bag_dir=tmp_path / 'bag',
         log_dir=tmp_path / 'log',
@@ -139,8 +150,26 @@ def test_a_websocket_client_gets_the_run_as_the_bag_holds_it(ros_context, tmp_pa
     for data in client.received[JOINT_STATES_TOPIC]:
         msg = deserialize_message(data, JointState)
         live.setdefault(stamp_to_ns(msg.header.stamp), msg)
-    assert set(live) == set(bag) and len(bag) == 501
+    assert len(bag) == 501
+    period = round(1 / (30 * DT_NS * 1e-9))  # 33 steps: the markers' frames
+    last = round(DURATION * 1e9 / DT_NS)
+    assert sorted(s // DT_NS for s in live) == sorted(set(range(0, last + 1, period)) | {last})
     for stamp, msg in live.items():
         assert list(msg.position) == list(bag[stamp].position)
         assert list(msg.name) == list(bag[stamp].name)
     assert client.received[CRANE_MARKERS_TOPIC]
+
+
+@pytest.mark.parametrize(
+    'argv, rate', [([], 30.0), (['--max-rate-hz', '0'], 0.0), (['--max-rate-hz', '5'], 5.0)]
+)
+def test_the_live_rate_is_an_option_and_0_streams_every_message(argv, rate):
+    assert parse_args(argv).max_rate_hz == rate
+
+
+@pytest.mark.parametrize('value', ['-1', 'nan'])
+def test_a_negative_or_nan_live_rate_is_refused(value, capsys):
+    with pytest.raises(SystemExit) as exc:
+        parse_args(['--max-rate-hz', value])
+    assert exc.value.code == 2
+    assert '--max-rate-hz must be >= 0' in capsys.readouterr().err
