@@ -70,7 +70,9 @@ class Observer:
 def test_a_second_plant_is_refused_and_the_first_run_completes_intact(
     ros_context, executor, spin, tmp_path
 ):
-    duration = 6.0
+    # The whole Sec. 5.2 run: at about 0.3–0.6 ms per step it lasts 20–40 s, so the second
+    # plant (1.5 s of imports, up to 3.5 s of discovery) always meets the first one running.
+    duration = 60.0
     steps = int(duration * 1e9) // DT
     observer = Observer(ros_context)
     executor.add_node(observer.node)
