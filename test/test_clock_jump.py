@@ -1,14 +1,15 @@
 """/clock jumping backwards during a lockstep run, from another publisher.
 
-Once by 1 s: the jump comes from a publisher that is
-not the plant, and the stack treats it as a stray, as it treats a second plant.  While it
-exists the plant waits at its pending step and every loop node reports ERROR naming its
-GID; once it is gone the run completes as the offline loop, bit for bit: no jump reached
-the plant's timeline.
+Once by 1 s, and to 0 again and again (50 ticks a second until it goes): the jump comes
+from a publisher that is not the plant, and the stack treats it as a stray, as it treats a
+second plant.  While it exists the plant waits at its pending step and every loop node
+reports ERROR naming its GID; once it is gone the run completes as the offline loop, bit
+for bit: no jump reached the plant's timeline.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Optional
 
 import pytest
@@ -25,6 +26,7 @@ from ac_ros.qos import LOOP_QOS
 pytestmark = pytest.mark.ros
 
 DURATION = 20.0  # 7-14 s of wall time at least: the stray (found in ≤ 4 s) meets it running
+TICK_PERIOD_SEC = 0.02  # the stray's /clock rate: a publisher's, not one a spin
 
 
 def jump_back_once(newest_ns: int, sent: int) -> Optional[int]:
@@ -32,8 +34,13 @@ def jump_back_once(newest_ns: int, sent: int) -> Optional[int]:
     return max(0, newest_ns - 1_000_000_000) if sent == 0 else None
 
 
+def jump_to_zero(newest_ns: int, sent: int) -> Optional[int]:
+    """Back to t = 0, again and again."""
+    return 0
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize('jump', [jump_back_once])
+@pytest.mark.parametrize('jump', [jump_back_once, jump_to_zero])
 def test_a_clock_jumping_back_is_a_stray_and_the_run_completes_intact(
     ros_context, executor, spin, tmp_path, jump
 ):
@@ -45,8 +52,12 @@ def test_a_clock_jumping_back_is_a_stray_and_the_run_completes_intact(
         assert spin(executor, lambda: len(observer.states) >= 200, timeout_sec=90.0), output(procs)
         stray = observer.node.create_publisher(Clock, CLOCK_TOPIC, LOOP_QOS)
         sent = [0]
+        last_tick = [float('-inf')]
 
         def tick():
+            if time.monotonic() - last_tick[0] < TICK_PERIOD_SEC:
+                return
+            last_tick[0] = time.monotonic()
             stamp = jump(observer.newest(), sent[0])
             if stamp is not None:
                 msg = Clock()
