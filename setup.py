@@ -44,6 +44,7 @@ setup(
         'live': ['foxglove-sdk==0.30.3'],  # ac_foxglove
         'test': [
             'pytest',
+            'pytest-xdist',
             'rosbags',
             'websockets==17.4',
             'yourdfpy==0.0.60',  # the URDF test

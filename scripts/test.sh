@@ -9,4 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 # A whole run records each test's duration for the README's table of the slowest tests.
 record=()
 [[ $# -eq 0 ]] && record=(--durations-json=docs/results/test_durations.json)
-exec .venv/bin/python -m pytest -ra --strict-skips "${record[@]}" "$@"
+# Two workers (AC_TEST_WORKERS=0: none). Each takes a test module whole, the longest first
+# (test/conftest.py), and claims a ROS domain of its own.
+workers=(-n "${AC_TEST_WORKERS:-2}" --dist loadgroup --no-loadscope-reorder)
+exec .venv/bin/python -m pytest -ra --strict-skips "${workers[@]}" "${record[@]}" "$@"

@@ -609,10 +609,13 @@ def _wrapped(text: str, indent: str = '') -> str:
 def slowest_tests_section(durations: Dict[str, Any]) -> str:
     """The SLOWEST_TESTS slowest tests of the run that wrote `durations` (`--durations-json`)."""
     load = durations['load_average_1_5_15_min'][0]
+    workers = durations.get('workers', 1)
+    wall = f"{durations['wall_s'] / 60:.1f} min of wall time, " if 'wall_s' in durations else ''
     lines = [
         f"The {SLOWEST_TESTS} slowest of {durations['tests']} tests in the run of "
-        f"{durations['date'][:10]} ({durations['cpus']} cores, load average {load:.1f} at its "
-        f"end; {durations['total_s'] / 60:.1f} min of tests in all), setup and teardown "
+        f"{durations['date'][:10]} ({durations['cpus']} cores, {workers} test "
+        f"worker{'s' if workers != 1 else ''}, load average {load:.1f} at its "
+        f"end; {wall}{durations['total_s'] / 60:.1f} min of tests in all), setup and teardown "
         'included: a module\'s shared run counts for its first test. Generated from '
         '`docs/results/test_durations.json`, which `scripts/test.sh` writes on a whole run.',
         '',

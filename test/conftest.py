@@ -31,6 +31,7 @@ _saved: Dict[str, Optional[str]] = {}
 _claimed = []
 _rclpy_problem: Optional[str] = None  # why rclpy cannot be imported; None when it can
 _config = None  # the session's pytest config (for the report hooks, which are not given it)
+_session_began = time.monotonic()
 
 
 def _rclpy_import_problem() -> Optional[str]:
@@ -125,6 +126,58 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if any(name in getattr(item, 'fixturenames', ()) for name in ROS_FIXTURES):
             item.add_marker(pytest.mark.ros)
+    group_by_module_longest_first(items, sort=hasattr(config, 'workerinput'))
+
+
+# -- two workers (pytest-xdist, scripts/test.sh) ---------------------------------------------
+
+DURATIONS_JSON = REPO_ROOT / 'docs' / 'results' / 'test_durations.json'
+SHARED_RUNS = {'fig7_8_experiment': 'fig7_8'}  # a session fixture's tests: one worker runs them
+
+
+def xdist_group(item) -> str:
+    """The unit one worker runs whole: the module, or the session run its tests share."""
+    for fixture, group in SHARED_RUNS.items():
+        if fixture in getattr(item, 'fixturenames', ()):
+            return group
+    return item.nodeid.split('::', 1)[0]
+
+
+def recorded_group_seconds() -> Dict[str, float]:
+    """Each module's seconds in the last whole run (docs/results/test_durations.json)."""
+    import json
+
+    try:
+        slowest = json.loads(DURATIONS_JSON.read_text(encoding='utf-8'))['slowest']
+    except (OSError, ValueError, KeyError):
+        return {}
+    seconds: Dict[str, float] = {}
+    for entry in slowest:
+        module = entry['test'].split('::', 1)[0]
+        seconds[module] = seconds.get(module, 0.0) + entry['seconds']
+    return seconds
+
+
+def group_by_module_longest_first(items, sort: bool) -> None:
+    """Mark each test with its xdist group; in a worker, put the longest groups first.
+
+    `--dist loadgroup --no-loadscope-reorder` hands out groups in this order: the long ones
+    start at once rather than last, when the other worker would wait for them.  Every
+    worker sorts alike; a run without workers keeps the files' order.
+    """
+    seconds = recorded_group_seconds()
+    groups = {id(item): xdist_group(item) for item in items}
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(groups[id(item)]))
+    if not sort:
+        return
+    group_seconds: Dict[str, float] = {}
+    for item in items:
+        group = groups[id(item)]
+        module = item.nodeid.split('::', 1)[0]
+        group_seconds[group] = max(group_seconds.get(group, 0.0), seconds.get(module, 0.0))
+    first_seen = {g: i for i, g in reversed(list(enumerate(groups[id(it)] for it in items)))}
+    items.sort(key=lambda it: (-group_seconds[groups[id(it)]], first_seen[groups[id(it)]]))
 
 
 def pytest_collection_finish(session):
@@ -403,14 +456,16 @@ def pace() -> Pace:
 def write_durations(session) -> None:
     """--durations-json: each test's duration (setup, call and teardown), slowest first."""
     path = session.config.getoption('--durations-json', default=None)
-    if not path or not _durations:
-        return
+    if not path or not _durations or hasattr(session.config, 'workerinput'):
+        return  # an xdist worker: the controller, which gets every report, writes
     import json
 
     ranked = sorted(_durations.items(), key=lambda kv: -kv[1])
     doc = {
         'date': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         'cpus': os.cpu_count(),
+        'workers': getattr(session.config.option, 'numprocesses', None) or 1,
+        'wall_s': round(time.monotonic() - _session_began, 1),
         'load_average_1_5_15_min': list(os.getloadavg()),
         'tests': len(ranked),
         'total_s': round(sum(_durations.values()), 1),
