@@ -15,12 +15,12 @@ from effect_scenarios import (
     offline_scenario,
 )
 from sensor_msgs.msg import JointState
+from step_observer import subscribe_the_other_step_topics
 
-from ac_bag.msgdef import message_class
 from ac_batch.campaign import params_yaml
 from ac_batch.simulate import simulate
 from ac_batch.table import ScenarioTable
-from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC, STACK_TOPICS, STEP_TOPICS
+from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
 from ac_common.stamps import stamp_to_ns
 from ac_experiment.graph import GraphSpec, run_graph
 from ac_loop.closed_loop import run_closed_loop
@@ -52,10 +52,7 @@ def test_a_scenario_with_every_effect_runs_the_same_through_the_graph(
     )  # fmt: skip
     # An observer of every per-step topic, which the plant waits for (`wait_for_observers`):
     # the run must not end before this node has matched and taken it.
-    for topic in set(STEP_TOPICS) - {JOINT_STATES_TOPIC, EFFORT_COMMAND_TOPIC}:
-        node.create_subscription(
-            message_class(STACK_TOPICS[topic]), topic, lambda _m: None, LOOP_QOS
-        )
+    subscribe_the_other_step_topics(node, (JOINT_STATES_TOPIC, EFFORT_COMMAND_TOPIC))
     executor.add_node(node)
     spec = GraphSpec(
         params_file=path,

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import rclpy
 from sensor_msgs.msg import JointState
+from step_observer import subscribe_the_other_step_topics
 
 from ac_common.interface import EFFORT_COMMAND_TOPIC, JOINT_STATES_TOPIC
 from ac_common.stamps import stamp_to_ns
@@ -43,9 +44,13 @@ def test_three_processes_run_the_scenario(ros_context, executor, spin, tmp_path,
         lambda m: commands.__setitem__(stamp_to_ns(m.header.stamp), tuple(m.effort)),
         LOOP_QOS,
     )
+    # The plant waits for this observer: a late match would miss the start of a 0.3 s run.
+    subscribe_the_other_step_topics(node, (JOINT_STATES_TOPIC, EFFORT_COMMAND_TOPIC))
     executor.add_node(node)
     spec = GraphSpec(
-        overrides={'ac_sim': {'duration': duration}}, log_dir=tmp_path / 'log', timeout_sec=120
+        overrides={'ac_sim': {'duration': duration, 'wait_for_observers': 1}},
+        log_dir=tmp_path / 'log',
+        timeout_sec=120,
     )
     result = {}
     runner = threading.Thread(target=lambda: result.update(graph=run_graph(spec, nodes=order)))
