@@ -14,6 +14,13 @@ followed by its MessageIndex records, the closing `rosbag2` Metadata, DataEnd, t
 summary (schemas, channels, Statistics, ChunkIndex, MetadataIndex, SummaryOffsets),
 Footer, magic.  On close metadata.yaml is written next to the file (temp file + rename).
 
+While recording, the file is a whole MCAP between writes: after each record written (a
+chunk, a topic), the summary and footer of what the file holds follow it, and the next
+record overwrites them.  metadata.yaml is rewritten for each new topic (readers such as
+`rosbags` go by its topic list) and otherwise at most every second.  A recorder
+that cannot close the bag (a folder that became read-only, SIGKILL) leaves a bag readers
+open, up to its last chunk.
+
 A write that fails (a full disk: ENOSPC, or any OSError) stops the recording cleanly:
 the file is cut back to the end of the last whole record, so it stays a valid MCAP data
 section; later messages are dropped and counted, and `error` says what happened.  A small
@@ -56,6 +63,7 @@ OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0
 
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')  # opcode, length, channel, sequence, log, publish
 RESERVE_BYTES = 256 * 1024  # room kept for the summary and metadata.yaml on a full disk
+METADATA_REFRESH_SEC = 1.0  # metadata.yaml is rewritten at most this often while recording
 
 
 def _str(s: str) -> bytes:
@@ -155,6 +163,14 @@ class _Summary:
     end: Optional[int] = None
 
 
+@dataclass
+class _Checkpoints:
+    """metadata.yaml refreshes while recording (none when writing elsewhere: recovery)."""
+
+    refresh_metadata: bool
+    metadata_due: float = float('-inf')  # monotonic time of the next refresh
+
+
 class BagWriter:
     """Writes one rosbag2 bag directory: `<dir>/<dir name>_0.mcap` and metadata.yaml.
 
@@ -207,6 +223,7 @@ class BagWriter:
         self._file = open(self.path, 'wb', buffering=0)
         self._good_end = 0  # end of the last record written whole
         self._reserve = self.bag_dir / f'.{self.file_name}.reserve'
+        self._checkpoints = _Checkpoints(refresh_metadata=output_path is None)
         try:
             self._append(MAGIC + record(OP_HEADER, _str(PROFILE) + _str(LIBRARY)), fail=False)
             self._append(self._metadata_record(), fail=False)
@@ -214,13 +231,16 @@ class BagWriter:
             self._file.close()
             raise
         self._write_reserve()
+        with self._file_lock:
+            self._checkpoint()
 
     # -- writing to the file ------------------------------------------------------------
 
-    def _append(self, data: bytes, fail: bool = True) -> bool:
+    def _append(self, data: bytes, fail: bool = True, restore_tail: bool = True) -> bool:
         """Write `data` at the end of the file, all of it or none (call under the file lock).
 
-        On an OSError the file is cut back to where it was, and recording stops with the
+        On an OSError the file is cut back to where it was, with the last checkpoint's
+        summary and footer written again (`restore_tail`), and recording stops with the
         cause in `error` (or, with fail=False, the error is raised).
         """
         view = memoryview(data)
@@ -232,9 +252,42 @@ class BagWriter:
             if not fail:
                 raise
             self._fail(exc)
+            if restore_tail:
+                self._write_tail()  # the cut took the last checkpoint's; best effort
             return False
         self._good_end += len(data)
         return True
+
+    def _write_tail(self) -> bool:
+        """The summary and footer of what the file holds, after its end; the file stays put."""
+        view = memoryview(self._tail(provisional=True))
+        try:
+            while view:
+                view = view[self._file.write(view) :]
+            self._file.seek(self._good_end)  # the next record goes over them
+        except OSError as exc:
+            self._cut_back()
+            self._fail(exc)
+            return False
+        return True
+
+    def _checkpoint(self) -> None:
+        """After a record: the file a whole MCAP again, and metadata.yaml when it is due."""
+        if self.error is not None or not self._write_tail():
+            return
+        checkpoints = self._checkpoints
+        if checkpoints.refresh_metadata and time.monotonic() >= checkpoints.metadata_due:
+            checkpoints.metadata_due = time.monotonic() + METADATA_REFRESH_SEC
+            try:
+                write_metadata_yaml(self.bag_dir, self._metadata_node())
+            except OSError:
+                pass  # a full or read-only disk: the next record's write says so
+
+    def _truncate_at_end(self) -> None:
+        try:
+            os.ftruncate(self._file.fileno(), self._good_end)
+        except OSError:
+            pass  # nothing follows the footer but a checkpoint's bytes, which readers skip
 
     def _cut_back(self) -> None:
         try:
@@ -263,8 +316,8 @@ class BagWriter:
     def _release_reserve(self) -> None:
         try:
             self._reserve.unlink()
-        except FileNotFoundError:
-            pass
+        except OSError:
+            pass  # gone already, or the folder turned read-only: then it stays
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -316,6 +369,8 @@ class BagWriter:
             self._summary.channel_records.append(rec)
             self._topics[topic] = entry
             self._summary.counts[channel_id] = 0
+            self._checkpoints.metadata_due = float('-inf')  # readers go by its topic list
+            self._checkpoint()
             return channel_id
 
     # -- receive path -------------------------------------------------------------------
@@ -434,6 +489,7 @@ class BagWriter:
                 chunk.start if summary.start is None else min(summary.start, chunk.start)
             )
             summary.end = chunk.end if summary.end is None else max(summary.end, chunk.end)
+            self._checkpoint()
 
     # -- finishing ----------------------------------------------------------------------
 
@@ -488,7 +544,13 @@ class BagWriter:
         with self._file_lock:
             self._closed = True
             self._release_reserve()  # room for what follows, if the disk is full
-            finished = self._append(self._tail())
+            indexed = len(self._summary.metadata_indexes)
+            finished = self._append(self._tail(), restore_tail=False)
+            if finished:
+                self._truncate_at_end()
+            else:  # the last checkpoint's tail again, so the file stays a whole MCAP
+                del self._summary.metadata_indexes[indexed:]
+                self._write_tail()
             self._file.close()
         if not finished:
             return
@@ -501,9 +563,21 @@ class BagWriter:
             return
         self.complete = True
 
-    def _tail(self) -> bytes:
-        """The closing metadata record, DataEnd, the summary, the footer and the magic."""
-        tail = bytearray(self._metadata_record())
+    def _tail(self, provisional: bool = False) -> bytes:
+        """The closing metadata record, DataEnd, the summary, the footer and the magic.
+
+        `provisional`: a checkpoint's, which the next record overwrites (its metadata
+        record is not kept in the index).
+        """
+        indexed = len(self._summary.metadata_indexes)
+        try:
+            return self._tail_after(bytearray(self._metadata_record()))
+        finally:
+            if provisional:
+                del self._summary.metadata_indexes[indexed:]
+
+    def _tail_after(self, tail: bytearray) -> bytes:
+        """DataEnd, the summary, the footer and the magic, after the closing `tail` record."""
         tail += record(OP_DATA_END, struct.pack('<I', 0))
         summary_start = self._good_end + len(tail)
         groups = [

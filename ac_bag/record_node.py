@@ -277,8 +277,9 @@ def _close(node: Optional[Recorder], writer: BagWriter) -> None:
         logger.info(node.summary())
     if not writer.complete:
         logger.error(
-            f'the bag in {writer.bag_dir} is not finished ({writer.error}); rebuild it '
-            f'with: ac_record --recover {writer.bag_dir}'
+            f'the bag in {writer.bag_dir} is not finished ({writer.error}); the file keeps '
+            f'every whole chunk written before; rebuild it with: ac_record --recover '
+            f'{writer.bag_dir}'
         )
     elif writer.error is not None:
         logger.error(f'the bag in {writer.bag_dir} is complete but ends early: {writer.error}')
@@ -347,7 +348,7 @@ def main(args=None) -> int:
             node.destroy_node()
         STOP.ignore()  # the bag is finished: a late signal must not kill the exit
         rclpy.try_shutdown()
-    return 0
+    return 0 if writer.complete else 1  # 1: the folder took no summary (read-only, full)
 
 
 if __name__ == '__main__':

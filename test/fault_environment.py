@@ -1,6 +1,7 @@
-"""What some fault tests need from the machine: a tmpfs they mount, a network namespace.
+"""What some fault tests need from the machine: a tmpfs or an ext4 image they mount, a
+network namespace.
 
-Both need root (CAP_SYS_ADMIN, CAP_NET_ADMIN).  Where the machine refuses, the test is
+They need root (CAP_SYS_ADMIN, CAP_NET_ADMIN).  Where the machine refuses, the test is
 skipped with a reason starting with SKIP_PREFIX, so that a run's summary (pytest -ra)
 shows it and a list of allowed skips can match it.
 """
@@ -42,6 +43,43 @@ class Tmpfs:
 
     def unmount(self) -> None:
         run(['umount', '-l', str(self.path)], check=False)
+
+
+class Ext4Image:
+    """A small ext4 file system on a loop device, mounted `errors=remount-ro`.
+
+    `fail()` raises an ext4 error (sysfs `trigger_fs_error`), as a failing disk does: the
+    kernel makes the file system read-only at once, with files still open for writing.
+    """
+
+    def __init__(self, path: Path, size_mb: int = 32):
+        self.path = Path(path)
+        self.image = self.path.with_name(self.path.name + '.img')
+        for tool in ('mkfs.ext4', 'mount', 'findmnt'):
+            if shutil.which(tool) is None:
+                skip(f'no {tool} command')
+        with open(self.image, 'wb') as f:
+            f.truncate(size_mb << 20)
+        run(['mkfs.ext4', '-q', '-F', str(self.image)])
+        self.path.mkdir(parents=True, exist_ok=True)
+        done = run(['mount', '-o', 'loop,errors=remount-ro', str(self.image), str(self.path)],
+                   check=False)  # fmt: skip
+        if done.returncode != 0:
+            skip(f'cannot mount an ext4 image ({done.stderr.strip() or done.returncode})')
+        device = run(['findmnt', '-n', '-o', 'SOURCE', str(self.path)]).stdout.strip()
+        self.trigger = Path('/sys/fs/ext4') / Path(device).name / 'trigger_fs_error'
+        if not self.trigger.exists():
+            self.unmount()
+            skip(f'cannot make an ext4 image fail: the kernel has no {self.trigger}')
+
+    def fail(self) -> None:
+        self.trigger.write_text('ac_adcbc test: the disk fails\n')
+
+    def unmount(self) -> None:
+        run(['umount', str(self.path)], check=False)
+        if self.path.is_mount():
+            run(['umount', '-l', str(self.path)], check=False)
+        self.image.unlink(missing_ok=True)
 
 
 class NetNamespace:

@@ -256,7 +256,6 @@ def test_sigkill_then_recover_keeps_every_flushed_chunk(tmp_path, source_node, s
         if proc.poll() is None:
             proc.kill()
         log.close()
-    assert not (bag / 'metadata.yaml').exists()
     assert on_disk[:first] == list(range(first))
     done = subprocess.run(
         [sys.executable, '-m', 'ac_bag.record_node', '--recover', str(bag)],

@@ -179,6 +179,45 @@ def test_rosbags_reads_every_topic_and_message(tmp_path):
     assert last['/diagnostics'].status[0].message == 'step 49'
 
 
+@pytest.mark.ros
+def test_a_bag_never_closed_opens_in_readers_after_each_chunk(tmp_path):
+    """Between writes the file is a whole MCAP and metadata.yaml lists its topics."""
+    import shutil
+
+    from rosbags.highlevel import AnyReader
+
+    n, every = 150, 50
+    messages = stack_messages(n)
+    writer = BagWriter(tmp_path / 'bag')
+    channels = {
+        topic: writer.add_topic(
+            topic, type_name, message_definition(type_name), type_hash(type_name), [LOOP]
+        )
+        for topic, type_name in STACK_TOPICS.items()
+    }
+    t0 = 1_700_000_000_000_000_000
+    for i in range(n):
+        for topic, msgs in messages.items():
+            writer.write(channels[topic], t0 + i * 1_000_000, t0 + i * 1_000_000, cdr(msgs[i]))
+        if i % every == every - 1:
+            writer.drain(force=True)  # one chunk more, and the writer stays open
+            snapshot = tmp_path / f'after_{i + 1}'
+            shutil.copytree(tmp_path / 'bag', snapshot)  # what a reader finds on disk now
+            with AnyReader([snapshot]) as reader:
+                counts: dict = {}
+                for connection, _, _ in reader.messages():
+                    counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            assert counts == {t: i + 1 for t in STACK_TOPICS}, i
+            with open(snapshot / 'bag_0.mcap', 'rb') as f:
+                summary = make_reader(f).get_summary()
+            assert summary is not None and summary.statistics.message_count == (i + 1) * len(
+                STACK_TOPICS
+            )
+    writer.close()
+    assert writer.complete
+    assert len(read_all_decoded(tmp_path / 'bag' / 'bag_0.mcap')) == n * len(STACK_TOPICS)
+
+
 def test_qos_text_in_rosbag2_format():
     """yaml-cpp's layout, checked on the sample's v8 text (integers) and v9 strings."""
     with open(SAMPLES / 'only_topics.mcap', 'rb') as f:
