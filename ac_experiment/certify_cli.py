@@ -66,7 +66,7 @@ OUTPUTS = ('results.parquet', 'results.csv', 'summary.json', 'report.md',
            *(f'margin_{n}.{e}' for n in EFFECTS for e in ('png', 'svg')))  # fmt: skip
 # The node graph reproduces the offline loop to 1e-9 rad (README); the ratio likewise.
 GRAPH_TOLERANCE = 1e-9
-RERUN_PARALLEL = 2  # worst-scenario re-runs through the graph at a time (2 cores)
+RERUN_PARALLEL = 2  # worst-scenario re-runs through the graph at a time (2 cores; 3 took longer)
 
 
 def check_args(parser: argparse.ArgumentParser, args) -> None:
@@ -193,6 +193,7 @@ def rerun_through_graph(params_file: Path, composed: bool, domain_id: int) -> Di
     result = run_graph(GraphSpec(
         params_file=params_file, bag_dir=bag, log_dir=bag.with_name(bag.name + '.log'),
         domain_id=domain_id, timeout_sec=900.0, composed=composed,
+        observers=(),  # the bound is judged on the bag: no view of the crane is needed
     ))  # fmt: skip
     if not result.ok:
         return {'ok': False, 'failure': result.describe_failure().splitlines()[0]}
