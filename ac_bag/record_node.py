@@ -20,7 +20,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -285,43 +285,25 @@ def _close(node: Optional[Recorder], writer: BagWriter) -> None:
         logger.error(f'the bag in {writer.bag_dir} is complete but ends early: {writer.error}')
 
 
-def main(args=None) -> int:
-    argv = sys.argv if args is None else list(args)
-    STOP.install()  # from here on a signal only sets the flag: the bag is always finished
-    problem = command_line_problem(argv)
-    if problem is None:
-        try:
-            own_args = remove_ros_args(argv)[1:]
-        except Exception as exc:  # rcl's RCLInvalidROSArgsError lives in a private module
-            problem = rcl_message(str(exc))
-    if problem is not None:
-        print(f'ac_record: {problem}', file=sys.stderr)
-        return 2
-    opts = parse_args(own_args)
-    if opts.recover is not None:
-        try:
-            print(main_recover(opts.recover))
-        except (RecoverError, OSError) as exc:
-            print(f'ac_record: cannot recover {opts.recover}: {exc}', file=sys.stderr)
-            return 1
-        return 0
-    topics = None if opts.all else (opts.topics or list(STACK_TOPICS))
+def open_writer(opts) -> Tuple[Optional[BagWriter], Optional[str]]:
+    """(the bag's writer, None), or (None, the one line that says why there is none)."""
     try:
         prepare_bag_dir(Path(opts.output), opts.overwrite)
-        writer = BagWriter(opts.output, compression=opts.compression)
+        return BagWriter(opts.output, compression=opts.compression), None
     except OSError as exc:
         if exc.filename is None or isinstance(exc, FileExistsError):
-            print(f'ac_record: {exc}', file=sys.stderr)
-        else:  # a folder it cannot write (read-only, no room): nothing has been recorded
-            print(
-                f'ac_record: ERROR: cannot write {exc.filename}: {exc.strerror}; nothing was '
-                f'recorded (choose another output folder)',
-                file=sys.stderr,
-            )
-        return 2
+            return None, str(exc)
+        # A folder it cannot write (read-only, no room): nothing has been recorded.
+        return None, (
+            f'ERROR: cannot write {exc.filename}: {exc.strerror}; nothing was recorded '
+            f'(choose another output folder)'
+        )
     except (BagDirError, ValueError) as exc:
-        print(f'ac_record: {exc}', file=sys.stderr)
-        return 2
+        return None, str(exc)
+
+
+def record(argv: List[str], writer: BagWriter, topics: Optional[List[str]]) -> int:
+    """Record into `writer` until a stop signal; the bag is finished whatever happens."""
     writer.start()
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
@@ -349,6 +331,33 @@ def main(args=None) -> int:
         STOP.ignore()  # the bag is finished: a late signal must not kill the exit
         rclpy.try_shutdown()
     return 0 if writer.complete else 1  # 1: the folder took no summary (read-only, full)
+
+
+def main(args=None) -> int:
+    argv = sys.argv if args is None else list(args)
+    STOP.install()  # from here on a signal only sets the flag: the bag is always finished
+    problem = command_line_problem(argv)
+    if problem is None:
+        try:
+            own_args = remove_ros_args(argv)[1:]
+        except Exception as exc:  # rcl's RCLInvalidROSArgsError lives in a private module
+            problem = rcl_message(str(exc))
+    if problem is not None:
+        print(f'ac_record: {problem}', file=sys.stderr)
+        return 2
+    opts = parse_args(own_args)
+    if opts.recover is not None:
+        try:
+            print(main_recover(opts.recover))
+        except (RecoverError, OSError) as exc:
+            print(f'ac_record: cannot recover {opts.recover}: {exc}', file=sys.stderr)
+            return 1
+        return 0
+    writer, why_not = open_writer(opts)
+    if writer is None:
+        print(f'ac_record: {why_not}', file=sys.stderr)
+        return 2
+    return record(argv, writer, None if opts.all else (opts.topics or list(STACK_TOPICS)))
 
 
 if __name__ == '__main__':

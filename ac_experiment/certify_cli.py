@@ -344,8 +344,7 @@ def certify(args) -> int:
     result = results.result()
     columns = table_rows(indices, drawn, result, results.done)
     table_path = write_table(out, columns)
-    names = [n for n in drawn[0]] if drawn else []
-    write_figures(out, columns, names)
+    write_figures(out, columns, [n for n in drawn[0]] if drawn else [])
     worst_rows = worst_indices(result.margin, results.done, max(args.rerun_worst, 3))
     files = write_worst(out, campaign, seed, worst_rows)
     worst = [
@@ -354,14 +353,6 @@ def certify(args) -> int:
          'max_ratio_2': float(columns['max_ratio_2'][i])}
         for i, f in zip(worst_rows, files)
     ]  # fmt: skip
-    if interrupted:
-        reruns: Dict[str, Any] = {'runs': 0, 'skipped': 'the campaign was interrupted'}
-    elif INTERRUPTS.requested:
-        reruns = {'runs': 0, 'skipped': f'stopped by {INTERRUPTS.describe()} after the campaign'}
-    elif args.rerun_worst == 0:
-        reruns = {'runs': 0, 'skipped': '--rerun-worst 0'}
-    else:
-        reruns = check_worst(worst[: args.rerun_worst], columns, not args.processes)
     summary = {
         'campaign': str(args.campaign),
         'description': campaign.description,
@@ -378,18 +369,35 @@ def certify(args) -> int:
             else None
         ),
         'worst': worst,
-        'graph_reruns': reruns,
+        'graph_reruns': rerun_worst(args, worst, columns, interrupted),
     }
+    return report_certificate(args, summary, out, table_path.name)
+
+
+def rerun_worst(args, worst: List[Dict[str, Any]], columns, interrupted: bool) -> Dict[str, Any]:
+    """The worst scenarios through the node graph (`check_worst`), or why they were not."""
+    if interrupted:
+        return {'runs': 0, 'skipped': 'the campaign was interrupted'}
+    if INTERRUPTS.requested:
+        return {'runs': 0, 'skipped': f'stopped by {INTERRUPTS.describe()} after the campaign'}
+    if args.rerun_worst == 0:
+        return {'runs': 0, 'skipped': '--rerun-worst 0'}
+    return check_worst(worst[: args.rerun_worst], columns, not args.processes)
+
+
+def report_certificate(args, summary: Dict[str, Any], out: Path, table_name: str) -> int:
+    """summary.json and report.md, the certificate's line, and the exit code."""
     write_json(out / 'summary.json', summary)
     (out / 'report.md').write_text(report_text(summary))
     print(f"ac_certify: {held_sentence(summary['certificate'])}; wrote {out}")
+    interrupted = summary['interrupted']
     if interrupted:
+        not_run = summary['scenarios_requested'] - summary['certificate']['scenarios_run']
         print(
-            f"ac_certify: interrupted: {count - summary['certificate']['scenarios_run']} "
-            f'scenarios not run (marked so in {table_path.name}); ac_certify {args.campaign} '
-            f'--out {out} --resume runs them'
+            f'ac_certify: interrupted: {not_run} scenarios not run (marked so in '
+            f'{table_name}); ac_certify {args.campaign} --out {out} --resume runs them'
         )
-    not_reproduced = [w for w in worst if w.get('reproduced') is False]
+    not_reproduced = [w for w in summary['worst'] if w.get('reproduced') is False]
     if not_reproduced:
         print(f'ac_certify: the node graph did not reproduce scenario '
               f"{not_reproduced[0]['scenario']}", file=sys.stderr)  # fmt: skip

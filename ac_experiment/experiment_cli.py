@@ -27,6 +27,7 @@ import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, TextIO
 
@@ -273,20 +274,38 @@ def experiment_outputs(experiment: Experiment, out_dir: Path) -> Outputs:
     return outputs
 
 
-def run_experiment(
-    name: str,
-    out: Path,
-    jobs: int,
-    duration: Optional[float],
-    overwrite: bool = False,
-    composed: bool = False,
-) -> int:
-    experiment = load_experiment(name)
-    check_runs(experiment, duration)
-    out_dir = out / experiment.name
-    runs = experiment.runs
+@dataclass
+class Outcomes:
+    """What the runs gave, gathered from the worker threads under `lock`."""
+
+    metrics: Dict[str, Dict[str, Any]] = field(default_factory=dict)
+    bags: Dict[str, Path] = field(default_factory=dict)
+    failures: Dict[str, str] = field(default_factory=dict)
+    stopped: List[str] = field(default_factory=list)  # ended by a stop signal, or not started
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def fail(self, run_id: str, why: str, progress: 'Progress') -> None:
+        with self.lock:
+            self.failures[run_id] = why
+            progress.done[run_id] = 'failed'
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What every run of one experiment shares."""
+
+    out_dir: Path
+    domains: Dict[str, int]
+    durations: Dict[str, float]
+    duration: Optional[float]  # --duration, or None for each run's own
+    composed: bool
+
+
+def claim_experiment(experiment: Experiment, out_dir: Path, overwrite: bool) -> Dict[str, int]:
+    """A free ROS domain per run, and the output folder prepared (OutputError if not)."""
     exported = exported_domain_id()
     own = set() if exported is None else {exported}
+    runs = experiment.runs
     domains = dict(zip((r.run_id for r in runs), claim_domains(len(runs), avoid=own)))
     try:  # the first step that touches the disk, once everything else is known to be fine
         prepare(experiment_outputs(experiment, out_dir), overwrite, 'choose another --out')
@@ -301,101 +320,74 @@ def run_experiment(
             file=sys.stderr,
             flush=True,
         )
-    durations = {r.run_id: run_duration(r, duration) for r in runs}
-    progress = Progress(
-        runs, out_dir, durations, plant_process=STACK_PROCESS if composed else PLANT_PROCESS
-    )
-    metrics: Dict[str, Dict[str, Any]] = {}
-    bags: Dict[str, Path] = {}
-    failures: Dict[str, str] = {}
-    lock = threading.Lock()
-    print(
-        f'ac_experiment: {experiment.description}: {len(runs)} runs, {jobs} at a time → {out_dir}',
-        flush=True,
-    )
+    return domains
 
-    stopped: List[str] = []  # runs a stop signal ended (their bags closed) or kept from starting
 
-    def one(run: Run) -> None:
-        if INTERRUPTS.requested:
-            return
-        params_file = out_dir / 'logs' / f'{bag_name(run)}.params.yaml'
-        params_file.write_text(run.params_yaml())
-        bag_dir = out_dir / bag_name(run)
-        overrides: Dict[str, Dict[str, object]] = (
-            {'ac_sim': {'duration': duration}} if duration is not None else {}
-        )
-        progress.started[run.run_id] = True
-        result = run_graph(
-            GraphSpec(
-                params_file=params_file,
-                overrides=overrides,
-                bag_dir=bag_dir,
-                log_dir=out_dir / 'logs' / bag_name(run),
-                domain_id=domains[run.run_id],
-                timeout_sec=120.0 + 20.0 * durations[run.run_id],
-                composed=composed,
-            )
-        )
-        if result.interrupted:
-            with lock:
-                stopped.append(run.run_id)
-            return
-        if not result.ok:
-            with lock:
-                failures[run.run_id] = result.describe_failure()
-                progress.done[run.run_id] = 'failed'
-            return
-        from ac_analysis.analyze import analyze
-
-        progress.enter(run, ANALYSING)
-        try:
-            doc = analyze([bag_dir], [run.label], params_file, regression=True, plot=None)
-        except (OSError, ValueError) as exc:
-            with lock:
-                failures[run.run_id] = f'analysis: {exc}'
-                progress.done[run.run_id] = 'failed'
-            return
-        entry = doc['bags'][0]
-        entry['run_id'] = run.run_id
-        entry['wall_time_s'] = result.wall_time
-        with lock:
-            metrics[run.run_id] = entry
-            bags[run.run_id] = bag_dir
-            progress.done[run.run_id] = 'ok'
-
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(one, r) for r in runs]
-        while not all(f.done() for f in futures):
-            progress.show()
-            time.sleep(0.5)
-        for f in futures:
-            f.result()
-    progress.show(final=True)
-    release(domains.values())
+def run_one(run: Run, settings: RunSettings, progress: 'Progress', outcomes: Outcomes) -> None:
+    """One run through the graph, recorded and analysed; its figures into `outcomes`."""
     if INTERRUPTS.requested:
-        print(interrupted_runs(out_dir, sorted(bags.values()), stopped), file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return
+    out_dir = settings.out_dir
+    params_file = out_dir / 'logs' / f'{bag_name(run)}.params.yaml'
+    params_file.write_text(run.params_yaml())
+    bag_dir = out_dir / bag_name(run)
+    overrides: Dict[str, Dict[str, object]] = (
+        {'ac_sim': {'duration': settings.duration}} if settings.duration is not None else {}
+    )
+    progress.started[run.run_id] = True
+    result = run_graph(
+        GraphSpec(
+            params_file=params_file,
+            overrides=overrides,
+            bag_dir=bag_dir,
+            log_dir=out_dir / 'logs' / bag_name(run),
+            domain_id=settings.domains[run.run_id],
+            timeout_sec=120.0 + 20.0 * settings.durations[run.run_id],
+            composed=settings.composed,
+        )
+    )
+    if result.interrupted:
+        with outcomes.lock:
+            outcomes.stopped.append(run.run_id)
+        return
+    if not result.ok:
+        outcomes.fail(run.run_id, result.describe_failure(), progress)
+        return
+    from ac_analysis.analyze import analyze
 
+    progress.enter(run, ANALYSING)
+    try:
+        doc = analyze([bag_dir], [run.label], params_file, regression=True, plot=None)
+    except (OSError, ValueError) as exc:
+        outcomes.fail(run.run_id, f'analysis: {exc}', progress)
+        return
+    entry = doc['bags'][0]
+    entry['run_id'] = run.run_id
+    entry['wall_time_s'] = result.wall_time
+    with outcomes.lock:
+        outcomes.metrics[run.run_id] = entry
+        outcomes.bags[run.run_id] = bag_dir
+        progress.done[run.run_id] = 'ok'
+
+
+def report_experiment(experiment: Experiment, outcomes: Outcomes, out_dir: Path,
+                      progress: 'Progress') -> int:  # fmt: skip
+    """report.md, metrics.json and the figures; the claims and what was written, printed."""
     from ac_experiment.report import write_report
 
+    runs, bags, failures = experiment.runs, outcomes.bags, outcomes.failures
     figures = figure_files(experiment)
     progress.status(
         f'ac_experiment: drawing {len(figures)} figures and writing report.md and metrics.json'
     )
-    claims = write_report(experiment, metrics, bags, out_dir, failures)
-    (out_dir / 'metrics.json').write_text(
-        json.dumps(
-            {
-                'experiment': experiment.name,
-                'runs': [metrics.get(r.run_id) for r in runs],
-                'claims': claims,
-                'failures': failures,
-            },
-            indent=2,
-        )
-        + '\n'
-    )
+    claims = write_report(experiment, outcomes.metrics, bags, out_dir, failures)
+    document = {
+        'experiment': experiment.name,
+        'runs': [outcomes.metrics.get(r.run_id) for r in runs],
+        'claims': claims,
+        'failures': failures,
+    }
+    (out_dir / 'metrics.json').write_text(json.dumps(document, indent=2) + '\n')
     results = [c for cs in claims.values() for c in cs]
     for c in results:
         print(f"  {'PASS' if c['passed'] else 'FAIL'}  {c['paper']}\n        {c['measured']}")
@@ -404,11 +396,48 @@ def run_experiment(
         f'report: {out_dir / "report.md"}'
     )
     print(written_line(out_dir, [bags[r.run_id] for r in runs if r.run_id in bags], figures))
-    if failures:
-        for run_id, why in failures.items():
-            print(f'ac_experiment: run {run_id} failed: {why}', file=sys.stderr)
-        return 1
-    return 0
+    for run_id, why in failures.items():
+        print(f'ac_experiment: run {run_id} failed: {why}', file=sys.stderr)
+    return 1 if failures else 0
+
+
+def run_experiment(
+    name: str,
+    out: Path,
+    jobs: int,
+    duration: Optional[float],
+    overwrite: bool = False,
+    composed: bool = False,
+) -> int:
+    experiment = load_experiment(name)
+    check_runs(experiment, duration)
+    out_dir = out / experiment.name
+    runs = experiment.runs
+    domains = claim_experiment(experiment, out_dir, overwrite)
+    durations = {r.run_id: run_duration(r, duration) for r in runs}
+    settings = RunSettings(out_dir, domains, durations, duration, composed)
+    progress = Progress(
+        runs, out_dir, durations, plant_process=STACK_PROCESS if composed else PLANT_PROCESS
+    )
+    outcomes = Outcomes()
+    print(
+        f'ac_experiment: {experiment.description}: {len(runs)} runs, {jobs} at a time → {out_dir}',
+        flush=True,
+    )
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_one, r, settings, progress, outcomes) for r in runs]
+        while not all(f.done() for f in futures):
+            progress.show()
+            time.sleep(0.5)
+        for f in futures:
+            f.result()
+    progress.show(final=True)
+    release(domains.values())
+    if INTERRUPTS.requested:
+        finished = sorted(outcomes.bags.values())
+        print(interrupted_runs(out_dir, finished, outcomes.stopped), file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return report_experiment(experiment, outcomes, out_dir, progress)
 
 
 def interrupted_runs(out_dir: Path, finished: List[Path], stopped: List[str]) -> str:

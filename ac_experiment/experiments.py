@@ -14,7 +14,7 @@ import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Set, Tuple
 
 import yaml
 
@@ -152,15 +152,26 @@ def load_experiment(
     if name in (_stack or []):
         raise ExperimentError(f'experiment includes itself: {" → ".join(stack)}')
     doc = _read_experiment(path)
-    unknown = set(doc) - {
-        'description',
-        'params_file',
-        'runs',
-        'claims',
-        'figures',
-        'include',
-        'sweep',
-    }
+    _check_keys(path, doc)
+    exp = Experiment(name, str(doc.get('description', name)))
+    for included in doc.get('include') or []:
+        section = load_experiment(str(included), _stack=stack, _directory=path.parent)
+        exp.sections.append(section)
+        exp.runs += section.runs
+    if doc.get('runs'):
+        section = _own_section(path, name, exp.description, doc)
+        exp.sections.append(section)
+        exp.runs += section.runs
+    if not exp.runs:
+        raise ExperimentError(f'{path}: no runs and nothing included')
+    return exp
+
+
+EXPERIMENT_KEYS = ('description', 'params_file', 'runs', 'claims', 'figures', 'include', 'sweep')
+
+
+def _check_keys(path: Path, doc: Dict[str, Any]) -> None:
+    unknown = set(doc) - set(EXPERIMENT_KEYS)
     if unknown:
         raise ExperimentError(f'{path}: unknown keys {sorted(unknown)}')
     for key in ('include', 'runs', 'claims', 'figures'):
@@ -168,56 +179,40 @@ def load_experiment(
             raise ExperimentError(
                 f'{path}: {key!r} must be a list, got {type(doc[key]).__name__} {doc[key]!r}'
             )
-    exp = Experiment(name, str(doc.get('description', name)))
-    for included in doc.get('include') or []:
-        section = load_experiment(str(included), _stack=stack, _directory=path.parent)
-        exp.sections.append(section)
-        exp.runs += section.runs
-    if doc.get('runs'):
-        base = _base_parameters(path, doc.get('params_file'))
-        section = Experiment(name, exp.description)
-        for i, entry in enumerate(doc['runs']):
-            section.runs.append(_run(path, name, base, entry, i))
-        ids = [r.run_id for r in section.runs]
-        if len(set(ids)) != len(ids):
-            raise ExperimentError(f'{path}: run names repeat: {ids}')
-        section.claims = [
-            _claim(path, c, set(r.run_id.split('/', 1)[1] for r in section.runs))
-            for c in doc.get('claims') or []
-        ]
-        section.figures = list(doc.get('figures') or [])
-        for fig in section.figures:
-            if not isinstance(fig, dict) or not isinstance(fig.get('runs', []), list):
-                raise ExperimentError(
-                    f'{path}: figure {fig!r}: needs kind, runs (a list) and file'
-                )
-            missing = [
-                r
-                for r in fig.get('runs', [])
-                if r not in {x.run_id.split('/', 1)[1] for x in section.runs}
-            ]
-            if (
-                missing
-                or fig.get('kind') not in ('comparison', 'assumption_w')
-                or not fig.get('file')
-            ):
-                raise ExperimentError(
-                    f'{path}: figure {fig!r}: needs kind comparison|assumption_w, a file '
-                    f'and known runs (unknown: {missing})'
-                )
-        if doc.get('sweep') is not None:
-            section.sweep = _sweep(
-                path, doc['sweep'], {r.run_id.split('/', 1)[1] for r in section.runs}
-            )
-            section.figures += sweep_figures(section.sweep)
-        files = [fig['file'] for fig in section.figures]
-        if len(set(files)) != len(files):
-            raise ExperimentError(f'{path}: figure files repeat: {files}')
-        exp.sections.append(section)
-        exp.runs += section.runs
-    if not exp.runs:
-        raise ExperimentError(f'{path}: no runs and nothing included')
-    return exp
+
+
+def _own_section(path: Path, name: str, description: str, doc: Dict[str, Any]) -> Experiment:
+    """The file's own runs, claims, figures and sweep (beside what it includes)."""
+    base = _base_parameters(path, doc.get('params_file'))
+    section = Experiment(name, description)
+    for i, entry in enumerate(doc['runs']):
+        section.runs.append(_run(path, name, base, entry, i))
+    ids = [r.run_id for r in section.runs]
+    if len(set(ids)) != len(ids):
+        raise ExperimentError(f'{path}: run names repeat: {ids}')
+    labels = {r.run_id.split('/', 1)[1] for r in section.runs}
+    section.claims = [_claim(path, c, labels) for c in doc.get('claims') or []]
+    section.figures = list(doc.get('figures') or [])
+    for fig in section.figures:
+        _check_figure(path, fig, labels)
+    if doc.get('sweep') is not None:
+        section.sweep = _sweep(path, doc['sweep'], labels)
+        section.figures += sweep_figures(section.sweep)
+    files = [fig['file'] for fig in section.figures]
+    if len(set(files)) != len(files):
+        raise ExperimentError(f'{path}: figure files repeat: {files}')
+    return section
+
+
+def _check_figure(path: Path, fig: Any, labels: Set[str]) -> None:
+    if not isinstance(fig, dict) or not isinstance(fig.get('runs', []), list):
+        raise ExperimentError(f'{path}: figure {fig!r}: needs kind, runs (a list) and file')
+    missing = [r for r in fig.get('runs', []) if r not in labels]
+    if missing or fig.get('kind') not in ('comparison', 'assumption_w') or not fig.get('file'):
+        raise ExperimentError(
+            f'{path}: figure {fig!r}: needs kind comparison|assumption_w, a file '
+            f'and known runs (unknown: {missing})'
+        )
 
 
 def _read_experiment(path: Path) -> Dict[str, Any]:

@@ -20,7 +20,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import IO, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ac_experiment.interrupts import INTERRUPTS
 from ac_viz.topics import VIEW_TOPICS
@@ -209,6 +209,14 @@ def _stop(
     return proc.returncode
 
 
+def recorder_command(bag_dir: Path) -> List[str]:
+    """`ac_record` of the stack's topics and the markers into `bag_dir`."""
+    return [
+        sys.executable, '-m', RECORDER_MODULE, '-o', str(bag_dir), *VIEW_TOPICS,
+        '--ros-args', '-p', 'use_sim_time:=true',
+    ]  # fmt: skip
+
+
 def run_graph(
     spec: GraphSpec, nodes: Sequence[str] = ('ac_trajectory', 'ac_controller', 'ac_sim')
 ) -> GraphResult:
@@ -219,37 +227,21 @@ def run_graph(
     env = graph_environment(spec.domain_id)
     spec.log_dir.mkdir(parents=True, exist_ok=True)
     procs: Dict[str, subprocess.Popen] = {}
-    logs = []
+    logs: List[IO[str]] = []
 
     def start(name: str, cmd: List[str]) -> None:
-        log = open(spec.log_dir / f'{name}.log', 'w')
-        logs.append(log)
+        logs.append(open(spec.log_dir / f'{name}.log', 'w'))
         procs[name] = subprocess.Popen(
-            cmd,
-            env=env,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
+            cmd, env=env, stdout=logs[-1], stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True,  # a terminal's Ctrl-C reaches the program only: it forwards it
-        )
+        )  # fmt: skip
 
     t0 = time.monotonic()
     ended = 'not started'
     raising = INTERRUPTS.hold()  # a signal is acted on here, never raised in the middle
     try:
         if spec.bag_dir is not None:
-            recorder = [
-                sys.executable,
-                '-m',
-                RECORDER_MODULE,
-                '-o',
-                str(spec.bag_dir),
-                *VIEW_TOPICS,  # the stack's topics and the markers
-                '--ros-args',
-                '-p',
-                'use_sim_time:=true',
-            ]
-            start('ac_record', recorder)
+            start('ac_record', recorder_command(spec.bag_dir))
         for name in spec.observers:
             start(name, observer_command(spec, name))
         if spec.composed:

@@ -199,36 +199,15 @@ def tune(args) -> int:
     url = storage_url(args.storage, out)
     name = args.study_name or args.campaign.stem
     training = campaign.scenarios_of(range(count), seed)
-    space = search_space(spec)
     t0 = time.monotonic()
-    from tqdm import tqdm
-
     # Both studies first: a storage that cannot be opened fails before any work starts.
     opened = {kind: open_study(url, f'{name}-{kind}', kind, seed)
               for kind in (spec.sampler, 'random')}  # fmt: skip
+    certify_seed = seed + 1  # fresh scenarios: another generator than the training set's
     with make_engine(args.scheduler, args.workers, args.in_process) as engine:
         evaluate = Evaluator(engine)
-
-        def objective(point):
-            return evaluate_gains(training, controller_overrides(point), spec, evaluate)
-
-        studies = {}
-        for kind in (spec.sampler, 'random'):
-            with tqdm(total=args.trials, desc=f'ac_tune {kind}', unit='trial',
-                      file=sys.stderr) as bar:  # fmt: skip
-                studies[kind] = run_study(opened[kind], args.trials, space, objective, bar.update)
-        certify_seed = seed + 1  # fresh scenarios: another generator than the training set's
-        compared: List[Dict[str, Any]] = [
-            {'name': 'campaign (paper)', 'gains': paper_gains(campaign),
-             'training_score': None, 'overrides': {}}]  # fmt: skip
-        for kind, study in studies.items():
-            overrides = controller_overrides(study.best_trial.params)
-            gains = dict(paper_gains(campaign), **overrides)
-            compared.append({'name': f'{kind} best', 'gains': gains,
-                             'training_score': float(study.best_value),
-                             'overrides': overrides})  # fmt: skip
-        zero = evaluate_gains(training, {}, spec, evaluate)
-        compared[0]['training_score'] = None if zero is None else zero.score
+        studies = run_studies(args.trials, opened, search_space(spec), evaluate, training, spec)
+        compared = compare_gains(campaign, studies, training, evaluate)
         for row in compared:
             row['fresh'] = certify_gains(campaign, row['overrides'], certify_seed,
                                          args.certify_scenarios, evaluate)  # fmt: skip
@@ -252,6 +231,43 @@ def tune(args) -> int:
         'wall_s': time.monotonic() - t0,
         'compared': [{k: v for k, v in row.items() if k != 'overrides'} for row in compared],
     }
+    write_tuning(args, campaign, out, studies, compared, summary)
+    return 0
+
+
+def run_studies(trials: int, opened, space, evaluate, training, spec) -> Dict[str, Any]:
+    """Each opened study (the sampler's, then random search) run for `trials` trials."""
+    from tqdm import tqdm
+
+    def objective(point):
+        return evaluate_gains(training, controller_overrides(point), spec, evaluate)
+
+    studies = {}
+    for kind, study in opened.items():
+        with tqdm(total=trials, desc=f'ac_tune {kind}', unit='trial', file=sys.stderr) as bar:
+            studies[kind] = run_study(study, trials, space, objective, bar.update)
+    return studies
+
+
+def compare_gains(campaign, studies, training, evaluate) -> List[Dict[str, Any]]:
+    """The campaign's (the paper's) gains, then each study's best, with training scores."""
+    compared: List[Dict[str, Any]] = [
+        {'name': 'campaign (paper)', 'gains': paper_gains(campaign),
+         'training_score': None, 'overrides': {}}]  # fmt: skip
+    for kind, study in studies.items():
+        overrides = controller_overrides(study.best_trial.params)
+        gains = dict(paper_gains(campaign), **overrides)
+        compared.append({'name': f'{kind} best', 'gains': gains,
+                         'training_score': float(study.best_value),
+                         'overrides': overrides})  # fmt: skip
+    zero = evaluate_gains(training, {}, campaign.tune, evaluate)
+    compared[0]['training_score'] = None if zero is None else zero.score
+    return compared
+
+
+def write_tuning(args, campaign, out: Path, studies, compared, summary) -> None:
+    """best.yaml, the search history figure, summary.json and report.md."""
+    spec = campaign.tune
     (out / 'best.yaml').write_text(best_yaml(
         campaign, compared[1]['overrides'],
         f'ac_tune {args.campaign.name}: the {spec.sampler} search\'s best gains '
@@ -264,7 +280,6 @@ def tune(args) -> int:
         report_text(summary) + '\n![search history](search_history.png)\n'
     )
     print(f'ac_tune: wrote {out} (best.yaml, summary.json, report.md, search_history.png)')
-    return 0
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -135,17 +135,7 @@ class CraneSimNode(Node):
         self._create_publishers(options.mode == 'realtime')
         self._publish_info(params, plant.dt_ns, final_step, options.command_timeout_ns)
         self.standin: Optional[StandInSide] = None  # ros2_control: commands, /joint_states
-        if params.command_interface == 'ros2_control':
-            self.standin = StandInSide(self, params, lambda: self._check_graph())
-            self._command_sub = self.standin.command_sub
-        else:
-            self._command_sub = self.create_subscription(
-                JointState,
-                EFFORT_COMMAND_TOPIC,
-                self._on_command,
-                step_input_qos(options.mode == 'realtime'),
-                event_callbacks=SubscriptionEventCallbacks(matched=lambda _s: self._check_graph()),
-            )
+        self._command_sub = self._create_command_input(params, options.mode == 'realtime')
         self.supervisor = PlantSupervisor(
             PlantStepper(plant, options),
             final_step,
@@ -153,6 +143,33 @@ class CraneSimNode(Node):
             time.monotonic_ns(),
         )
         self.supervisor.command_topic = self._command_sub.topic_name
+        self._create_timers()
+        self._housekeeping: Optional[Housekeeping] = None  # the loop runs the periodic work
+        self._step_timer = None  # realtime steps when the node is spun by others
+        self._own_loop = False  # realtime steps in spin_slice (run_node's loop)
+        self._realtime_loop = RealtimeLoop()
+        self.get_logger().info(
+            f'{options.mode}: waiting for a controller on {JOINT_STATES_TOPIC} and '
+            f'{self._command_sub.topic_name}; then {final_step} steps of {plant.dt_ns} ns'
+        )
+
+    def _create_command_input(self, params: SimParameters, realtime: bool):
+        """The effort input: ros2_control's stand-in, or a subscription to /ac/effort_command.
+
+        A new publisher on it has the graph looked at at once.
+        """
+        if params.command_interface == 'ros2_control':
+            self.standin = StandInSide(self, params, lambda: self._check_graph())
+            return self.standin.command_sub
+        return self.create_subscription(
+            JointState,
+            EFFORT_COMMAND_TOPIC,
+            self._on_command,
+            step_input_qos(realtime),
+            event_callbacks=SubscriptionEventCallbacks(matched=lambda _s: self._check_graph()),
+        )
+
+    def _create_timers(self) -> None:
         # Sim time does not run before the first /clock, so peers are polled on the wall clock.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
@@ -165,14 +182,6 @@ class CraneSimNode(Node):
                 (REPORT_PERIOD_NS / 1e9, self._on_report_timer),
             )
         ]
-        self._housekeeping: Optional[Housekeeping] = None  # the loop runs the periodic work
-        self._step_timer = None  # realtime steps when the node is spun by others
-        self._own_loop = False  # realtime steps in spin_slice (run_node's loop)
-        self._realtime_loop = RealtimeLoop()
-        self.get_logger().info(
-            f'{options.mode}: waiting for a controller on {JOINT_STATES_TOPIC} and '
-            f'{self._command_sub.topic_name}; then {final_step} steps of {plant.dt_ns} ns'
-        )
 
     def _create_publishers(self, realtime: bool) -> None:
         # A peer that matches while the loop waits (a late trajectory node, a restarted
