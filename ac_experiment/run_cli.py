@@ -83,8 +83,13 @@ def run_outputs(out: Path, name: str) -> Outputs:
 
 
 def kept_bag(bag_dir: Path) -> str:
-    """What a stopped run left of its bag, for the last line."""
-    if (bag_dir / 'metadata.yaml').is_file():
+    """What a stopped run left of its bag, for the last line.
+
+    A recorder keeps metadata.yaml current while it records; its reserve file, removed
+    when the bag is closed, tells a closed bag from one it left open.
+    """
+    open_marks = list(bag_dir.glob('.*.reserve')) if bag_dir.is_dir() else []
+    if (bag_dir / 'metadata.yaml').is_file() and not open_marks:
         return f'the bag {bag_dir} (closed, with metadata.yaml)'
     if bag_dir.exists():
         return f'the bag {bag_dir}, not closed (ac_record --recover {bag_dir})'
@@ -109,6 +114,18 @@ def main(argv: Optional[List[str]] = None) -> int:
             return stopped(None, Path())
 
 
+def prepare_run(args, params_file: Path) -> int:
+    """The checks and folders before any node starts: the run's domain, or raises."""
+    check_run(params_file, args.duration)
+    domain = run_domain_id()
+    # Last: the first step that touches the disk.
+    prepare(run_outputs(args.out, args.name), args.overwrite, 'choose another --name')
+    args.out.mkdir(parents=True, exist_ok=True)
+    # The logs' folder now: a read-only --out is refused here, before any node starts.
+    (args.out / f'{args.name}.log').mkdir(exist_ok=True)
+    return domain
+
+
 def run(argv: Optional[List[str]]) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -117,13 +134,7 @@ def run(argv: Optional[List[str]]) -> int:
     params_file = args.params_file or share_path('config', 'sec52.yaml')
     bag_dir = args.out / args.name
     try:
-        check_run(params_file, args.duration)
-        domain = run_domain_id()
-        # Last: the first step that touches the disk.
-        prepare(run_outputs(args.out, args.name), args.overwrite, 'choose another --name')
-        args.out.mkdir(parents=True, exist_ok=True)
-        # The logs' folder now: a read-only --out is refused here, before any node starts.
-        (args.out / f'{args.name}.log').mkdir(exist_ok=True)
+        domain = prepare_run(args, params_file)
     except (ExperimentError, OutputError, NoFreeDomain, InvalidDomain) as exc:
         print(f'ac_run: {exc}', file=sys.stderr)
         return 2
@@ -154,12 +165,17 @@ def run(argv: Optional[List[str]]) -> int:
         f'ac_run: node graph finished in {result.wall_time:.1f} s wall; '
         f'exit codes {result.exit_codes}'
     )
+    return finish_run(result, bag_dir, args.out / f'{args.name}.log', params_file)
+
+
+def finish_run(result: GraphResult, bag_dir: Path, log_dir: Path, params_file: Path) -> int:
+    """After the graph: the stop, the failure or the short bag in one line, or the analysis."""
     if result.interrupted:
         return stopped(result, bag_dir)
     if not result.ok:
         print(result.describe_failure(), file=sys.stderr)
         return 1
-    short = short_bag(bag_dir, args.out / f'{args.name}.log' / 'ac_record.log')
+    short = short_bag(bag_dir, log_dir / 'ac_record.log')
     if short is not None:
         print(f'ac_run: {short}', file=sys.stderr)
         return 1
