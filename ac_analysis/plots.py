@@ -81,6 +81,7 @@ def _style_legend(ax, entries, loc='best') -> None:
     ax.legend(handles, [e[0] for e in entries], loc=loc, fontsize='small', framealpha=0.8)
 
 
+# long: one figure's panels in reading order; each panel is a few calls to its axes
 def comparison_figure(
     runs: Sequence[RecordedRun], trackings: Sequence[Tracking], labels: Sequence[str]
 ) -> Figure:

@@ -121,6 +121,7 @@ def build_experiment_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# long: the certify options, one add_argument with its help text each
 def build_certify_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ac_certify',

@@ -107,6 +107,7 @@ def composed_stacks(params_file, duration, composed, record):
     ]
 
 
+# long: one declaration of every launch argument and node, read top to bottom as a launch file is
 def generate_launch_description():
     params_file = LaunchConfiguration('params_file')
     duration = LaunchConfiguration('duration')

@@ -146,3 +146,50 @@ def test_the_design_s_layer_diagram_is_the_contract_s():
     config.read(REPO / '.importlinter')
     layers = config['importlinter:contract:layers']['layers'].strip().splitlines()
     assert drawn == [sorted(layer.replace('|', ' ').split()) for layer in layers]
+
+
+# -- functions a person can hold in their head -----------------------------------------------
+
+LONGEST_FUNCTION = 60  # lines, from `def` to the last line, docstring included
+MOST_LONG_FUNCTIONS = 3  # kept longer, each with a `# long: <why>` line above its `def`
+SHAPED_TREES = PACKAGES + ('launch', 'scripts')  # the benchmarks are measurements, not code
+
+
+def long_functions(root: Path):
+    """(path, name, lines, the `# long:` reason or None) of every function over the limit."""
+    import ast
+
+    found = []
+    for tree in SHAPED_TREES:
+        for path in sorted((root / tree).rglob('*.py')):
+            source = path.read_text(encoding='utf-8')
+            lines = source.splitlines()
+            for node in ast.walk(ast.parse(source)):
+                if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    continue
+                length = node.end_lineno - node.lineno + 1
+                if length <= LONGEST_FUNCTION:
+                    continue
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                above = lines[first - 2].strip() if first >= 2 else ''
+                reason = above[len('# long:') :].strip() if above.startswith('# long:') else None
+                found.append((str(path.relative_to(root)), node.name, length, reason))
+    return found
+
+
+def test_functions_stay_short_but_for_three_that_say_why():
+    found = long_functions(REPO)
+    unexplained = [f for f in found if not f[3]]
+    assert not unexplained, (
+        f'functions over {LONGEST_FUNCTION} lines without a `# long: <why>` line: {unexplained}'
+    )
+    assert len(found) <= MOST_LONG_FUNCTIONS, found
+
+
+def test_the_function_length_rule_sees_a_long_function(tmp_path):
+    body = '\n'.join(f'    x{i} = {i}' for i in range(LONGEST_FUNCTION))
+    (tmp_path / 'ac_common').mkdir()
+    (tmp_path / 'ac_common' / 'long.py').write_text(f'def long():\n{body}\n')
+    (tmp_path / 'ac_common' / 'said.py').write_text(f'# long: a reason\ndef said():\n{body}\n')
+    found = {name: reason for _, name, _, reason in long_functions(tmp_path)}
+    assert found == {'long': None, 'said': 'a reason'}
