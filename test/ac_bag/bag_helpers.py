@@ -142,3 +142,24 @@ def cdr(msg) -> bytes:
         return store.types[name_of(m)](**fields)
 
     return bytes(store.serialize_cdr(convert(msg), name_of(msg)))
+
+
+def reporting_source(context, name: str):
+    """(node, a /joint_states publisher, the recorder's /diagnostics statuses as they come)."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from ac_bag.record_node import DIAGNOSTICS_STATUS
+    from ac_common.interface import JOINT_STATES_TOPIC
+    from ac_ros.qos import DIAGNOSTICS_QOS, LOOP_QOS
+
+    node = rclpy.create_node(name, context=context)
+    reports: List = []
+    node.create_subscription(
+        DiagnosticArray,
+        '/diagnostics',
+        lambda m: reports.extend(s for s in m.status if s.name == DIAGNOSTICS_STATUS),
+        DIAGNOSTICS_QOS,
+    )
+    return node, node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS), reports

@@ -18,7 +18,7 @@ import sys
 
 import pytest
 import yaml
-from bag_helpers import REPO, cdr, subprocess_env
+from bag_helpers import REPO, cdr, reporting_source, subprocess_env
 from mcap.reader import make_reader
 
 from ac_bag.bagmeta import OfferedQos
@@ -193,13 +193,7 @@ def small_filesystem(path, size='2m'):
 
 @pytest.mark.ros
 def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path, spin):
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.duration import Duration
-    from sensor_msgs.msg import JointState
-
-    from ac_bag.record_node import DIAGNOSTICS_STATUS
-    from ac_ros.qos import DIAGNOSTICS_QOS, LOOP_QOS
 
     small = tmp_path / 'small'
     small_filesystem(small)
@@ -223,16 +217,8 @@ def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path, 
                 stdout=out,
                 stderr=subprocess.STDOUT,
             )
-        node = rclpy.create_node('full_disk_source', context=ros_context)
+        node, publisher, reports = reporting_source(ros_context, 'full_disk_source')
         executor.add_node(node)
-        reports = []
-        node.create_subscription(
-            DiagnosticArray,
-            '/diagnostics',
-            lambda m: reports.extend(s for s in m.status if s.name == DIAGNOSTICS_STATUS),
-            DIAGNOSTICS_QOS,
-        )
-        publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
 
         def step():
             executor.spin_once(timeout_sec=0.01)

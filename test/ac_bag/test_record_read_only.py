@@ -14,7 +14,7 @@ import subprocess
 import sys
 
 import pytest
-from bag_helpers import subprocess_env
+from bag_helpers import reporting_source, subprocess_env
 
 pytestmark = pytest.mark.ros
 
@@ -42,17 +42,12 @@ def test_a_disk_that_turns_read_only_mid_run_keeps_a_readable_bag_and_a_non_zero
     What it wrote before stays a bag that readers open as it is (the file's checkpoint
     summary and footer, metadata.yaml naming the topic), in order, with nothing after.
     """
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from fault_environment import Ext4Image
     from rclpy.duration import Duration
     from rosbags.highlevel import AnyReader
-    from sensor_msgs.msg import JointState
     from test_record_faults import joint_state, read_positions
 
-    from ac_bag.record_node import DIAGNOSTICS_STATUS
     from ac_common.interface import JOINT_STATES_TOPIC
-    from ac_ros.qos import DIAGNOSTICS_QOS, LOOP_QOS
 
     disk = Ext4Image(tmp_path / 'disk')
     bag = disk.path / 'bag'
@@ -65,16 +60,8 @@ def test_a_disk_that_turns_read_only_mid_run_keeps_a_readable_bag_and_a_non_zero
                  'none', JOINT_STATES_TOPIC],
                 env=subprocess_env(), stdout=out, stderr=subprocess.STDOUT,
             )  # fmt: skip
-        node = rclpy.create_node('read_only_source', context=ros_context)
+        node, publisher, reports = reporting_source(ros_context, 'read_only_source')
         executor.add_node(node)
-        reports = []
-        node.create_subscription(
-            DiagnosticArray,
-            '/diagnostics',
-            lambda m: reports.extend(s for s in m.status if s.name == DIAGNOSTICS_STATUS),
-            DIAGNOSTICS_QOS,
-        )
-        publisher = node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS)
         assert spin(executor, lambda: publisher.get_subscription_count() > 0, 30.0)
         before = 200
         for i in range(before):
