@@ -99,7 +99,8 @@ from ac_trajectory.cycloid import CycloidTrajectory  # noqa: E402
 PONG = '''
 import sys, rclpy
 from sensor_msgs.msg import JointState
-from ac_common.ros import LOOP_QOS, make_executor
+from ac_ros.qos import LOOP_QOS
+from ac_ros.node_runner import make_executor
 rclpy.init()
 node = rclpy.create_node("bench_pong")
 pub = node.create_publisher(JointState, "/bench/pong", LOOP_QOS)

@@ -40,7 +40,8 @@ SUBSCRIBER = '''
 import sys, rclpy
 from rclpy.parameter import Parameter
 from ac_bag.msgdef import message_class
-from ac_common.ros import LOOP_QOS, make_executor
+from ac_ros.qos import LOOP_QOS
+from ac_ros.node_runner import make_executor
 topic, type_name, sim_time = sys.argv[1], sys.argv[2], sys.argv[3] == '1'
 rclpy.init()
 overrides = [Parameter('use_sim_time', value=True)] if sim_time else []

@@ -35,7 +35,8 @@ from ac_experiment.graph import graph_environment, node_command  # noqa: E402
 SLOW_OBSERVER = '''
 import time, rclpy
 from std_msgs.msg import Float64MultiArray
-from ac_common.ros import LOOP_QOS, make_executor
+from ac_ros.qos import LOOP_QOS
+from ac_ros.node_runner import make_executor
 rclpy.init()
 node = rclpy.create_node("bench_slow_observer")
 node.create_subscription(
