@@ -70,10 +70,17 @@ class Client:
             if channel['topic'] in WANTED and channel['topic'] not in self.channels:
                 self.channels[channel['topic']] = channel
         if set(self.channels) == set(WANTED) and not self.subscribed.is_set():
-            subs = [{'id': n, 'channelId': self.channels[t]['id']} for n, t in enumerate(WANTED)]
-            self.by_subscription = {n: t for n, t in enumerate(WANTED)}
-            self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
+            self.subscribe(WANTED)
             self.subscribed.set()
+
+    def subscribe(self, topics):
+        """Subscribe to `topics`' advertised channels, each under a subscription id of its own."""
+        first = len(self.by_subscription)
+        subs = [
+            {'id': first + n, 'channelId': self.channels[t]['id']} for n, t in enumerate(topics)
+        ]
+        self.by_subscription.update({first + n: t for n, t in enumerate(topics)})
+        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
 
     def close(self):
         self.ws.close()
@@ -94,6 +101,9 @@ def listening_port(log: Path):
     text = log.read_text() if log.exists() else ''
     match = re.search(r'ws://127\.0\.0\.1:(\d+)', text)
     return int(match.group(1)) if match else None
+
+
+UNKNOWN_CHANNEL = 'attempted to subscribe to unknown channel'  # foxglove-sdk's log line
 
 
 def subscribed_topics(log: Path) -> set:
@@ -133,7 +143,15 @@ def test_a_websocket_client_gets_the_run_as_the_bag_holds_it(ros_context, tmp_pa
         wait_for(lambda: client.subscribed.is_set() or client.error, 60)
         assert client.subscribed.is_set(), (client.error, sorted(client.channels))
         # Messages logged before the server has taken the subscription go to no one.
-        assert wait_for(lambda: subscribed_topics(log) >= set(WANTED), 60), log.read_text()
+        taken_or_refused = lambda: (  # noqa: E731
+            subscribed_topics(log) >= set(WANTED) or UNKNOWN_CHANNEL in log.read_text()
+        )
+        assert wait_for(taken_or_refused, 60), log.read_text()
+        if not subscribed_topics(log) >= set(WANTED):
+            # foxglove-sdk can advertise a channel a moment before it takes subscriptions to
+            # it, and refuses a client that subscribes at once; a client asks again.
+            client.subscribe(sorted(set(WANTED) - subscribed_topics(log)))
+            assert wait_for(lambda: subscribed_topics(log) >= set(WANTED), 60), log.read_text()
         node = rclpy.create_node('live_view_gate', context=ros_context)
         for topic in STEP_TOPICS:
             msg_type = message_class(STACK_TOPICS[topic])
