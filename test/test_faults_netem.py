@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -133,8 +134,23 @@ def test_lockstep_stalls_through_a_2_s_loss_and_completes_equal(namespace, tmp_p
                 and int(r['values']['step']) * dt_ns >= lost_from
             )
 
+        def logged_the_wait() -> bool:
+            # The plant's own log, which the loss cannot drop: its WARN report during the
+            # loss is lost with everything else, and a quick recovery sends none after it.
+            text = Path(graph.procs['sim'].log_path).read_text()
+            return any(
+                int(stamp) >= lost_from
+                for stamp in re.findall(
+                    r'no command for [0-9.]+ s: sending the state at (\d+) ns', text
+                )
+            )
+
         assert graph.wait(
-            lambda: any(waited_through_the_loss(r) for r in graph.plant_reports(since)), 60.0
+            lambda: (
+                logged_the_wait()
+                or any(waited_through_the_loss(r) for r in graph.plant_reports(since))
+            ),
+            60.0,
         ), (graph.plant_reports(since)[-5:], graph.output())
         assert graph.wait(lambda: graph.procs['sim'].poll() is not None, 180.0), graph.output()
         assert graph.procs['sim'].returncode == 0, graph.output()
