@@ -40,11 +40,14 @@
        install -r requirements.txt (pinned there and in setup.py). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-websockets</test_depend>
   <!-- the loss-on-loopback fault tests: ip netns and tc (skipped with a reason without). -->
   <test_depend>iproute2</test_depend>
+  <!-- the disk that turns read-only mid-run: mkfs.ext4 (e2fsprogs), losetup and mount
+       (util-linux), on every Linux base image; skipped with a reason without a loop device. -->
   <!-- yourdfpy (the URDF test) has no rosdep key: pip install yourdfpy (requirements.txt). -->
 
   <export>

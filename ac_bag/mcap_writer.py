@@ -236,12 +236,12 @@ class BagWriter:
 
     # -- writing to the file ------------------------------------------------------------
 
-    def _append(self, data: bytes, fail: bool = True, restore_tail: bool = True) -> bool:
+    def _append(self, data: bytes, fail: bool = True) -> bool:
         """Write `data` at the end of the file, all of it or none (call under the file lock).
 
         On an OSError the file is cut back to where it was, with the last checkpoint's
-        summary and footer written again (`restore_tail`), and recording stops with the
-        cause in `error` (or, with fail=False, the error is raised).
+        summary and footer written again, and recording stops with the cause in `error`
+        (or, with fail=False, the error is raised).
         """
         view = memoryview(data)
         try:
@@ -252,15 +252,14 @@ class BagWriter:
             if not fail:
                 raise
             self._fail(exc)
-            if restore_tail:
-                self._write_tail()  # the cut took the last checkpoint's; best effort
+            self._write_tail()  # the cut took the last checkpoint's; best effort
             return False
         self._good_end += len(data)
         return True
 
     def _write_tail(self) -> bool:
         """The summary and footer of what the file holds, after its end; the file stays put."""
-        view = memoryview(self._tail(provisional=True))
+        view = memoryview(self._tail())
         try:
             while view:
                 view = view[self._file.write(view) :]
@@ -544,13 +543,11 @@ class BagWriter:
         with self._file_lock:
             self._closed = True
             self._release_reserve()  # room for what follows, if the disk is full
-            indexed = len(self._summary.metadata_indexes)
-            finished = self._append(self._tail(), restore_tail=False)
+            # The checkpoint's bytes are the final tail's; on a failure `_append` writes the
+            # last checkpoint's again, so the file stays a whole MCAP.
+            finished = self._append(self._tail())
             if finished:
                 self._truncate_at_end()
-            else:  # the last checkpoint's tail again, so the file stays a whole MCAP
-                del self._summary.metadata_indexes[indexed:]
-                self._write_tail()
             self._file.close()
         if not finished:
             return
@@ -563,18 +560,17 @@ class BagWriter:
             return
         self.complete = True
 
-    def _tail(self, provisional: bool = False) -> bytes:
+    def _tail(self) -> bytes:
         """The closing metadata record, DataEnd, the summary, the footer and the magic.
 
-        `provisional`: a checkpoint's, which the next record overwrites (its metadata
-        record is not kept in the index).
+        The same bytes serve a checkpoint, which the next record overwrites, and the close:
+        the closing record's index entry is not kept, so the next tail indexes its own.
         """
         indexed = len(self._summary.metadata_indexes)
         try:
             return self._tail_after(bytearray(self._metadata_record()))
         finally:
-            if provisional:
-                del self._summary.metadata_indexes[indexed:]
+            del self._summary.metadata_indexes[indexed:]
 
     def _tail_after(self, tail: bytearray) -> bytes:
         """DataEnd, the summary, the footer and the magic, after the closing `tail` record."""

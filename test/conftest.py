@@ -172,11 +172,12 @@ def group_by_module_longest_first(items, sort: bool) -> None:
     if not sort:
         return
     group_seconds: Dict[str, float] = {}
-    for item in items:
+    first_seen: Dict[str, int] = {}
+    for i, item in enumerate(items):
         group = groups[id(item)]
         module = item.nodeid.split('::', 1)[0]
         group_seconds[group] = max(group_seconds.get(group, 0.0), seconds.get(module, 0.0))
-    first_seen = {g: i for i, g in reversed(list(enumerate(groups[id(it)] for it in items)))}
+        first_seen.setdefault(group, i)
     items.sort(key=lambda it: (-group_seconds[groups[id(it)]], first_seen[groups[id(it)]]))
 
 

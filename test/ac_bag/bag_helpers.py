@@ -163,3 +163,19 @@ def reporting_source(context, name: str):
         DIAGNOSTICS_QOS,
     )
     return node, node.create_publisher(JointState, JOINT_STATES_TOPIC, LOOP_QOS), reports
+
+
+def stop_and_check_log(proc, log: Path, bag: Path, cause: str, code: int) -> str:
+    """SIGINT to the recorder; its exit `code`, no traceback, and an ERROR naming `bag` and
+    `cause` in its log, whose text is returned.
+    """
+    import signal
+
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == code, log.read_text()
+    text = log.read_text()
+    assert 'Traceback' not in text, text
+    assert any(
+        '[ERROR]' in line and str(bag) in line and cause in line for line in text.splitlines()
+    ), text
+    return text

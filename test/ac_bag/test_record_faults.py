@@ -12,13 +12,12 @@
 
 import errno
 import os
-import signal
 import subprocess
 import sys
 
 import pytest
 import yaml
-from bag_helpers import REPO, cdr, reporting_source, subprocess_env
+from bag_helpers import REPO, cdr, reporting_source, stop_and_check_log, subprocess_env
 from mcap.reader import make_reader
 
 from ac_bag.bagmeta import OfferedQos
@@ -241,14 +240,7 @@ def test_the_recorder_on_a_full_2mb_filesystem(ros_context, executor, tmp_path, 
         )
         assert proc.poll() is None, 'the recorder keeps running'
         assert publisher.wait_for_all_acked(Duration(seconds=10))
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0, log.read_text()
-        text = log.read_text()
-        assert 'Traceback' not in text, text
-        assert any(
-            '[ERROR]' in line and str(bag) in line and 'No space left on device' in line
-            for line in text.splitlines()
-        ), text
+        stop_and_check_log(proc, log, bag, 'No space left on device', 0)
         got, info = read_positions(bag)
         assert 0 < len(got) < published[0]
         assert got == list(range(len(got)))  # what was written is intact, in order

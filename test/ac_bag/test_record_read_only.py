@@ -9,12 +9,11 @@ The folder is a tmpfs the test mounts read-only (root only; elsewhere skipped wi
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 
 import pytest
-from bag_helpers import reporting_source, subprocess_env
+from bag_helpers import reporting_source, stop_and_check_log, subprocess_env
 
 pytestmark = pytest.mark.ros
 
@@ -88,14 +87,7 @@ def test_a_disk_that_turns_read_only_mid_run_keeps_a_readable_bag_and_a_non_zero
         assert reports[0].level == reports[0].ERROR
         assert str(bag) in reports[0].message, reports[0].message
         assert 'Read-only file system' in reports[0].message, reports[0].message
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 1, log.read_text()
-        text = log.read_text()
-        assert 'Traceback' not in text, text
-        assert any(
-            '[ERROR]' in line and str(bag) in line and 'Read-only file system' in line
-            for line in text.splitlines()
-        ), text
+        stop_and_check_log(proc, log, bag, 'Read-only file system', 1)
         got, info = read_positions(bag)  # the file as the read-only disk holds it
         assert before <= len(got) < published[0]
         assert got == list(range(len(got)))
